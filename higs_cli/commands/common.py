@@ -1,0 +1,42 @@
+"""Shell helpers shared by the commands: one-line errors, exit codes, rich console."""
+
+from __future__ import annotations
+
+import functools
+import sys
+from typing import Any, Callable
+
+import typer
+
+from ..errors import HigsError
+
+
+def stderr_console():
+    from rich.console import Console
+
+    return Console(stderr=True, highlight=False)
+
+
+def stdout_console():
+    from rich.console import Console
+
+    return Console(highlight=False)
+
+
+def fail(message: str, code: int) -> None:
+    """Print one line to stderr and exit with ``code``."""
+    sys.stderr.write(f"higs: {message}\n")
+    raise typer.Exit(code)
+
+
+def one_line_errors(fn: Callable[..., Any]) -> Callable[..., Any]:
+    """Turn HigsError (and only it) into a one-line message with its exit code."""
+
+    @functools.wraps(fn)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        try:
+            return fn(*args, **kwargs)
+        except HigsError as exc:
+            fail(str(exc), exc.exit_code)
+
+    return wrapper

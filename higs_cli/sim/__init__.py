@@ -1,0 +1,1 @@
+"""Closed-loop simulation of plants with HIGS controllers (discrete and continuous engines)."""

@@ -1,0 +1,111 @@
+"""Simulation scenarios: what drives the loop.
+
+Sign conventions (positive feedback, as in the paper):
+    y = G(s) u,   e = y (the HIGS input),   u = HIGS(e) + w(t)
+``w(t)`` is the scenario's input signal and always enters at the *plant input*:
+- ``pulse``: an input-disturbance pulse train (the paper's experiment: 10 Hz, 0.1, 50 % duty);
+- ``step``: a reference/command step applied at the plant input (feed-forward command);
+- ``sine``, ``chirp``, ``file``: other input signals at the plant input;
+- ``initial``: no input, the plant starts from ``x0`` (HIGS state 0).
+Open loop runs the same ``w(t)`` with the controller removed (``u = w``).
+The discrete engine samples ``w`` at the sample instants and holds it (ZOH), as a real-time
+target that generates the signal does.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+SCENARIOS = ("pulse", "step", "sine", "chirp", "file", "initial")
+
+
+@dataclass(frozen=True)
+class Scenario:
+    kind: str = "pulse"
+    duration_s: float = 0.2
+    amplitude: float = 0.1
+    frequency_hz: float = 10.0        # pulse / sine frequency; chirp start frequency
+    duty: float = 0.5                 # pulse duty cycle
+    f1_hz: float = 1000.0             # chirp end frequency
+    start_s: float = 0.0              # step / pulse start time
+    channels: tuple[int, ...] | None = None   # plant inputs driven (0-based); None = all
+    x0: tuple[float, ...] | None = None       # 'initial': plant initial state
+    file_t: np.ndarray | None = field(default=None, compare=False, repr=False)
+    file_w: np.ndarray | None = field(default=None, compare=False, repr=False)   # (len(t), m)
+
+    @property
+    def piecewise_constant(self) -> bool:
+        """True when w(t) is constant between :meth:`breakpoints` (exact arcs possible)."""
+        return self.kind in ("pulse", "step", "initial")
+
+    def _mask(self, m: int) -> np.ndarray:
+        mask = np.zeros(m)
+        idx = range(m) if self.channels is None else self.channels
+        for i in idx:
+            mask[i] = 1.0
+        return mask
+
+    def input_at(self, t: np.ndarray | float, m: int) -> np.ndarray:
+        """w(t) for each time, shape (len(t), m). Right-continuous at pulse edges."""
+        t = np.atleast_1d(np.asarray(t, float))
+        mask = self._mask(m)
+        k = self.kind
+        if k == "initial":
+            s = np.zeros_like(t)
+        elif k == "step":
+            s = np.where(t >= self.start_s, self.amplitude, 0.0)
+        elif k == "pulse":
+            period = 1.0 / self.frequency_hz
+            tau = t - self.start_s
+            phase = np.mod(tau, period)
+            # the small tolerance keeps edges that fall exactly on sample instants deterministic
+            s = np.where((tau >= 0) & (phase < self.duty * period - 1e-12 * period), self.amplitude, 0.0)
+        elif k == "sine":
+            s = self.amplitude * np.sin(2 * np.pi * self.frequency_hz * (t - self.start_s)) * (t >= self.start_s)
+        elif k == "chirp":
+            f0, f1, T = self.frequency_hz, self.f1_hz, self.duration_s
+            tau = np.clip(t - self.start_s, 0, None)
+            phase = 2 * np.pi * (f0 * tau + 0.5 * (f1 - f0) / T * tau ** 2)
+            s = self.amplitude * np.sin(phase) * (t >= self.start_s)
+        elif k == "file":
+            assert self.file_t is not None and self.file_w is not None
+            w = np.empty((t.size, m))
+            for j in range(m):
+                col = self.file_w[:, j] if self.file_w.shape[1] > 1 else self.file_w[:, 0]
+                w[:, j] = np.interp(t, self.file_t, col, left=col[0], right=col[-1])
+            return w
+        else:  # pragma: no cover - validated at construction by the shell
+            raise ValueError(f"unknown scenario {k!r}")
+        return s[:, None] * mask[None, :]
+
+    def breakpoints(self) -> np.ndarray:
+        """Times in [0, duration] where w(t) jumps (pulse/step edges), sorted."""
+        if self.kind == "step":
+            return np.array([self.start_s]) if 0 <= self.start_s <= self.duration_s else np.array([])
+        if self.kind == "pulse":
+            period = 1.0 / self.frequency_hz
+            n = int(np.floor((self.duration_s - self.start_s) / period)) + 1
+            starts = self.start_s + period * np.arange(n)
+            edges = np.sort(np.concatenate([starts, starts + self.duty * period]))
+            return edges[(edges >= 0) & (edges <= self.duration_s)]
+        return np.array([])
+
+    def to_dict(self) -> dict[str, Any]:
+        d = {"kind": self.kind, "duration_s": self.duration_s}
+        if self.kind in ("pulse", "step", "sine", "chirp"):
+            d["amplitude"] = self.amplitude
+            d["start_s"] = self.start_s
+        if self.kind in ("pulse", "sine", "chirp"):
+            d["frequency_hz"] = self.frequency_hz
+        if self.kind == "pulse":
+            d["duty"] = self.duty
+        if self.kind == "chirp":
+            d["f1_hz"] = self.f1_hz
+        if self.channels is not None:
+            d["channels"] = list(self.channels)
+        if self.x0 is not None:
+            d["x0"] = list(self.x0)
+        return d
