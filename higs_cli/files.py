@@ -9,6 +9,7 @@ from __future__ import annotations
 import difflib
 import math
 import os
+import re
 from pathlib import Path
 from typing import Any
 
@@ -71,6 +72,12 @@ def _construct_number(loader: yaml.SafeLoader, node: yaml.ScalarNode) -> Any:
     return value
 
 
+# YAML 1.1 reads "1.5e3" as text; engineers write it as a number (as YAML 1.2 does)
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"),
+    list("-+0123456789."),
+)
 _Loader.add_constructor("tag:yaml.org,2002:float", _construct_number)
 _Loader.add_constructor("tag:yaml.org,2002:int", _construct_number)
 
@@ -105,15 +112,18 @@ def read_yaml(path: str | os.PathLike) -> Any:
     return data
 
 
-def _check_depth(obj: Any, src: str, depth: int = 0) -> None:
+def _check_depth(obj: Any, src: str, depth: int = 0, seen: set[int] | None = None) -> None:
+    # Containers shared through YAML aliases are visited once, so an alias "bomb" costs nothing.
     if depth > MAX_NESTING:
         raise InputError(src, "", f"nesting too deep (at most {MAX_NESTING} levels expected)")
-    if isinstance(obj, dict):
-        for v in obj.values():
-            _check_depth(v, src, depth + 1)
-    elif isinstance(obj, list):
-        for v in obj:
-            _check_depth(v, src, depth + 1)
+    if not isinstance(obj, (dict, list)):
+        return
+    seen = set() if seen is None else seen
+    if id(obj) in seen:
+        return
+    seen.add(id(obj))
+    for v in (obj.values() if isinstance(obj, dict) else obj):
+        _check_depth(v, src, depth + 1, seen)
 
 
 # ---------------------------------------------------------------- field validators
