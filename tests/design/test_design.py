@@ -1,0 +1,126 @@
+"""design(): gatekeeping, the MEMS design against the paper's, the controller file round trip."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from higs_cli.design import DesignOptions, controller_yaml, design
+from higs_cli.design.lmi import gain_report
+from higs_cli.errors import InputError, NegativeResult
+from higs_cli.lti import dc_gain
+from higs_cli.models import modal_plant
+from higs_cli.plant import Implementation, Plant
+from higs_cli.sim.scenarios import Scenario
+
+
+def stub_certify(plant, verdict):
+    """Stand-in for higs_cli.ni.certify (only the fields design reads)."""
+    return SimpleNamespace(verdict=verdict, dc_gain=dc_gain(plant.ss), nearby=None, summary=f"stub {verdict}")
+
+
+def worst_settling(plant, ctrl, scenario):
+    """Second path: the single-run engine and its own metrics (not the batch kernel)."""
+    from higs_cli.sim.discrete import simulate_discrete
+    from higs_cli.sim.metrics import output_metrics
+
+    imp = plant.implementation.merged(ctrl.implementation)
+    tr = simulate_discrete(plant.ss, ctrl, scenario, imp)
+    ms = output_metrics(tr.t, tr.y, tr.w, scenario)
+    assert all(m.settled for m in ms)
+    return max(m.settling_time_s for m in ms)
+
+
+@pytest.fixture(scope="module")
+def mems_design(mems_plant):
+    return design(mems_plant, DesignOptions(), certify_result=stub_certify(mems_plant, "ni_within_precision"))
+
+
+def test_mems_design_meets_done_criteria(mems_plant, paper_controller, mems_design):
+    r = mems_design
+    margin, inc = gain_report(dc_gain(mems_plant.ss), r.controller.k_h)   # recomputed here
+    assert margin > 0 and margin == pytest.approx(r.lmi.margin, rel=1e-9)
+    assert inc <= 3.0 and inc == pytest.approx(r.dc_gain_increase, rel=1e-9)
+    sc = Scenario()   # the paper's experiment: 10 Hz pulse train, amplitude 0.1, 0.2 s, 80 kHz
+    ours = worst_settling(mems_plant, r.controller, sc)
+    paper = worst_settling(mems_plant, paper_controller, sc)
+    assert ours <= paper
+    # the sweep kernel and the single-run engine agree on the chosen point
+    assert np.max(r.sweep.chosen_dict()["settling_time_s"]) == pytest.approx(ours, abs=1.5 / 80000)
+    assert r.guarantee == "nearby_plant" and any("nearby NI plant" in w for w in r.warnings)
+    assert r.controller.implementation.sample_rate_hz == 80000
+
+
+def test_controller_file_round_trip(tmp_path, mems_plant, mems_design):
+    from higs_cli.files import check_controller_fits, load_controller
+
+    path = tmp_path / "ctrl.yaml"
+    path.write_text(controller_yaml(mems_design))
+    c = load_controller(path)
+    check_controller_fits(mems_plant, c)
+    np.testing.assert_allclose(c.k_h, mems_design.controller.k_h, rtol=1e-9)
+    np.testing.assert_allclose(c.omega_h, mems_design.controller.omega_h, rtol=1e-9)
+    margin, inc = gain_report(dc_gain(mems_plant.ss), c.k_h)   # the rounded file keeps the guarantee
+    assert margin > 0 and inc <= 3.0
+    assert c.implementation.sample_rate_hz == 80000
+    assert c.extra["certify_verdict"] == "ni_within_precision"
+
+
+def not_ni_plant():
+    # a second mode with a negative residue: G(0) > 0 but not NI (physics: non-collocated)
+    ss = modal_plant([2 * np.pi * 300, 2 * np.pi * 2000], [0.02, 0.02], np.array([[1.0, 1.0]]),
+                     np.array([[1.0, -0.3]]))
+    ss = type(ss)(ss.A, ss.B * 3e6, ss.C, ss.D)
+    return Plant(name="nonni", ss=ss, implementation=Implementation(sample_rate_hz=40000), source_file="nonni.yaml")
+
+
+def test_not_ni_is_refused_and_force_labels(tmp_path):
+    plant = not_ni_plant()
+    assert dc_gain(plant.ss)[0, 0] > 0
+    opts = DesignOptions(scenario=Scenario(kind="step", duration_s=0.05), grid_points=7, refine_rounds=1)
+    with pytest.raises(NegativeResult, match="refused"):
+        design(plant, opts, certify_result=stub_certify(plant, "not_ni"))
+    from dataclasses import replace
+
+    r = design(plant, replace(opts, force=True), certify_result=stub_certify(plant, "not_ni"))
+    assert r.guarantee == "none"
+    assert any("NO STABILITY GUARANTEE" in w for w in r.warnings)
+    text = controller_yaml(r)
+    assert "no stability guarantee" in text
+
+
+def test_cascade_design_respects_conditions(tmp_path):
+    from higs_cli.files import load_controller
+
+    ss = modal_plant([2 * np.pi * 500], [0.05], np.array([[1.0]]))
+    ss = type(ss)(ss.A, ss.B * 1e7, ss.C, ss.D)
+    plant = Plant(name="siso", ss=ss, implementation=Implementation(sample_rate_hz=20000), source_file="siso.yaml")
+    opts = DesignOptions(ctrl_type="cascade_higs", scenario=Scenario(kind="step", duration_s=0.05),
+                         grid_points=7, refine_rounds=2)
+    r = design(plant, opts, certify_result=stub_certify(plant, "strictly_ni"))
+    (k1, k2), (w1, w2) = r.controller.k_h, r.controller.omega_h
+    g0 = dc_gain(ss)[0, 0]
+    assert k1 * k2 * g0 < 1 and 1 / (1 - k1 * k2 * g0) <= 3.0 * (1 + 1e-12)
+    assert k2 * w1 <= k1 * w2 * (1 + 1e-12)
+    assert np.all(r.sweep.k_h[:, 1] * r.sweep.omega_h[:, 0] <= r.sweep.k_h[:, 0] * r.sweep.omega_h[:, 1] * (1 + 1e-12))
+    p = tmp_path / "c.yaml"
+    p.write_text(controller_yaml(r))
+    assert load_controller(p).type == "cascade_higs"   # the loader re-checks the NNI condition
+    assert r.guarantee == "theorem"
+
+
+def test_non_square_plant_is_bad_input():
+    ss = modal_plant([100.0], [0.1], np.array([[1.0], [0.5]]), np.array([[1.0]]))
+    plant = Plant(name="ns", ss=ss, source_file="ns.yaml")
+    with pytest.raises(InputError, match="square"):
+        design(plant, DesignOptions(), certify_result=SimpleNamespace(verdict="ni", dc_gain=None, nearby=None))
+
+
+def test_fixed_objective_sweeps_only_omega(mems_plant):
+    opts = DesignOptions(objective="logdet", gain_fraction=0.9, grid_points=7, refine_rounds=1)
+    r = design(mems_plant, opts, certify_result=stub_certify(mems_plant, "ni"))
+    assert r.sweep.gain_fractions == (1.0,)
+    assert np.allclose(r.sweep.k_h, np.array(r.controller.k_h)[None, :])
+    assert r.lmi.gain_fraction == 0.9 and r.guarantee == "theorem"
