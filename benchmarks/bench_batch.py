@@ -35,8 +35,10 @@ def measure(files: list[str], steps: tuple[str, ...], jobs: int, repeats: int, t
         times.append(time.perf_counter() - t0)
     med = statistics.median(times)
     per_plant = {Path(r["plant_file"]).stem: r["seconds"] for r in res.records}
+    work = sum(per_plant.values())
     return {"jobs": jobs, "plants": len(files), "median_s": med, "min_s": min(times), "max_s": max(times),
             "plants_per_s": len(files) / med, "counts": res.counts, "warmup_s": warm.seconds,
+            "work_s": work, "bound_s": max(max(per_plant.values()), work / jobs),
             "slowest_plants": sorted(per_plant.items(), key=lambda kv: -kv[1])[:3]}
 
 
@@ -56,10 +58,11 @@ def main() -> None:
             rows.append(measure(files, steps, jobs, args.repeats, Path(tmp)))
     print(f"higs batch throughput, steps={','.join(steps)}, {len(files)} plants, "
           f"median of {args.repeats} runs")
-    print(f"{'jobs':>4} {'median s':>9} {'min s':>7} {'max s':>7} {'plants/s':>9}  counts")
+    print("(bound s = max(longest plant, sum of per-plant times / jobs) in the last run: no schedule beats it)")
+    print(f"{'jobs':>4} {'median s':>9} {'min s':>7} {'max s':>7} {'plants/s':>9} {'bound s':>8}  counts")
     for r in rows:
         print(f"{r['jobs']:>4} {r['median_s']:9.3f} {r['min_s']:7.3f} {r['max_s']:7.3f} "
-              f"{r['plants_per_s']:9.2f}  {r['counts']}")
+              f"{r['plants_per_s']:9.2f} {r['bound_s']:8.3f}  {r['counts']}")
     for r in rows:
         print(f"jobs={r['jobs']}: slowest plants (s): " +
               ", ".join(f"{k} {v:.3f}" for k, v in r["slowest_plants"]))

@@ -231,6 +231,9 @@ def run_batch(files: Sequence[str], opts: BatchOptions,
                 progress(rec)
         else:
             todo.append(t)
+    if opts.scheduler is not None or (opts.jobs > 1 and not opts.in_process):
+        # biggest files first: the slowest plants start early, so parallel runs end sooner
+        todo.sort(key=lambda t: -_size(t.plant_path))
     log = ResultsLog(opts.results_path, truncate=not opts.resume)
 
     def finished(rec: dict[str, Any]) -> None:
@@ -256,6 +259,13 @@ def run_batch(files: Sequence[str], opts: BatchOptions,
     ordered = tuple(records[t.index] for t in tasks if t.index in records)
     return BatchResult(records=ordered, steps=tuple(opts.steps), seconds=time.perf_counter() - t0,
                        resumed=len(tasks) - len(todo), executor=executor)
+
+
+def _size(path: str) -> int:
+    try:
+        return os.path.getsize(path)
+    except OSError:
+        return 0
 
 
 def summary_rows(result: BatchResult) -> list[dict[str, Any]]:

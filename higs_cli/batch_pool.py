@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import time
+import uuid
 from collections import deque
 from multiprocessing.connection import wait
 from typing import Any, Callable, Iterable
@@ -170,9 +171,10 @@ def run_dask(tasks: Iterable[Task], scheduler: Any, timeout_s: float | None, on_
     own = not isinstance(scheduler, Client)
     client = Client(scheduler, timeout="30s") if own else scheduler
     tasks = list(tasks)
+    run_id = uuid.uuid4().hex[:8]  # keys unique per run: a shared cluster may hold older runs
     try:
         futures = {client.submit(run_plant_deadline, t, timeout_s, pure=False,
-                                 key=f"higs-batch-{t.index}-{t.file_hash[:12]}"): t for t in tasks}
+                                 key=f"higs-batch-{run_id}-{t.index}"): t for t in tasks}
         for fut in as_completed(futures):
             task = futures[fut]
             try:

@@ -7,7 +7,7 @@ error row for the plants that need it, instead of taking the forkserver (and eve
 import importlib
 
 for _name in ("numpy", "scipy.linalg", "scipy.optimize", "yaml", "cvxpy", "clarabel", "higs_cli.files", "higs_cli.batch_run", "higs_cli.batch_steps",
-              "higs_cli.ni", "higs_cli.design", "higs_cli.sim"):
+              "higs_cli.ni", "higs_cli.design", "higs_cli.design.core", "higs_cli.sim.engine"):
     try:
         importlib.import_module(_name)
     except Exception:  # noqa: BLE001 - see the module docstring

@@ -170,14 +170,14 @@ def _peak(omega: np.ndarray, mag: np.ndarray, f: Callable[[float], float] | None
 
 def peak_table(omega: np.ndarray, G: np.ndarray, T: np.ndarray, names: tuple[str, ...],
                evaluate: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]] | None = None) -> tuple[PeakRow, ...]:
-    """Per diagonal channel: open/closed-loop peak (refined if ``evaluate(omega) -> (G, T)`` is given)."""
+    """Per diagonal channel: open/closed-loop peak (refined if ``evaluate(omega) -> (G, D)`` is given)."""
     rows = []
     db = lambda x: 20 * np.log10(x)  # noqa: E731
     for i, name in enumerate(names):
         fo = fc = None
         if evaluate is not None:
             fo = lambda w, i=i: float(abs(evaluate(np.array([w]))[0][0, i, i]))  # noqa: E731
-            fc = lambda w, i=i: float(abs(evaluate(np.array([w]))[1][0, i, i]))  # noqa: E731
+            fc = lambda w, i=i: float(abs(closed_loop_response(*evaluate(np.array([w])))[0, i, i]))  # noqa: E731
         wo, mo = _peak(omega, np.abs(G[:, i, i]), fo)
         wc, mc = _peak(omega, np.abs(T[:, i, i]), fc)
         rows.append(PeakRow(name, wo / (2 * np.pi), db(mo), wc / (2 * np.pi), db(mc), db(mo) - db(mc),
@@ -245,13 +245,10 @@ def frequency_response(plant: Plant, ctrl: Controller, *, sampled: bool = False,
         D = controller_df(ctrl, w, sample_rate_hz=fs, delay_samples=delay)
         T = closed_loop_response(G, D)
         evaluate = None
-        if source == "model" and closed_form:
+        if source == "model" and closed_form:  # refine peaks and the eigenloci minimum off the grid
             def evaluate(wv: np.ndarray, ss=plant.ss) -> tuple[np.ndarray, np.ndarray]:
                 return freqresp(ss, wv), controller_df(ctrl, wv)
-            peaks_eval = lambda wv: (lambda g, d: (g, closed_loop_response(g, d)))(*evaluate(wv))  # noqa: E731
-        else:
-            peaks_eval = None
-        peaks = peak_table(w, G, T, names, peaks_eval)
+        peaks = peak_table(w, G, T, names, evaluate)
         eig = eigenloci_check(w, G, D, clearance, evaluate)
         responses.append(LoopResponse(source, w, G, D, T, peaks, eig))
     kind = ("sampled HIGS + zero-order hold" + (f" + {delay}-sample delay" if delay else "")

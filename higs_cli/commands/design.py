@@ -83,7 +83,7 @@ def register(app: typer.Typer) -> None:
         grid_span: str = typer.Option("0.1,2", "--grid-span", help="Default grid from LOW to HIGH times each channel's first resonance."),
         omega_h: Optional[str] = typer.Option(None, "--omega-h", help="Fix omega_h (comma list, rad/s): no sweep."),
         scenario: str = typer.Option("pulse", "--scenario", help="pulse (input-disturbance pulse train, the paper's experiment) or step."),
-        duration: Optional[float] = typer.Option(None, "--duration", help="Scenario length, s [default: two pulse periods; step: one]."),
+        duration: Optional[float] = typer.Option(None, "--duration", help="Scenario length, s [default: two pulse periods; step 0.2 s]."),
         pulse_hz: Optional[float] = typer.Option(None, "--pulse-hz", help="Pulse frequency, Hz [default: 10, slower for plants below 1 kHz]."),
         amplitude: float = typer.Option(0.1, "--amplitude", help="Pulse/step amplitude (plant input units)."),
         metric: str = typer.Option("settling", "--metric", help="settling | overshoot | iae | mix (worst output; mix: weights on open-loop-normalized values)."),
@@ -98,6 +98,7 @@ def register(app: typer.Typer) -> None:
         from ..errors import InputError
         from ..files import load_controller, load_plant
         from ..design import DesignOptions
+        from ..sim.scenarios import Scenario
 
         plant = load_plant(plant_file)
         ref = load_controller(compare) if compare is not None else None
@@ -110,7 +111,10 @@ def register(app: typer.Typer) -> None:
             max_dc_gain_increase=max_dc, min_gain=min_gain,
             grid=parse_grid(grid) if grid else None, grid_points=grid_points, grid_span=(span[0], span[1]),
             omega_h=_floats(omega_h, "--omega-h") if omega_h else None,
-            scenario_kind=scenario, duration_s=duration, pulse_hz=pulse_hz, amplitude=amplitude,
+            scenario=Scenario(kind=scenario, amplitude=amplitude, frequency_hz=10.0 if pulse_hz is None else pulse_hz,
+                              duration_s=duration if duration is not None else
+                              (2.0 / (pulse_hz or 10.0) if scenario == "pulse" else 0.2)),
+            adapt_scenario=duration is None and pulse_hz is None,
             metric=metric, weights=w if len(w) == 3 else (math.nan,) * 3, max_overshoot=max_overshoot,
             refine_rounds=refine, force=force).validate()
         err = stderr_console()

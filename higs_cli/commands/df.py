@@ -60,19 +60,19 @@ def register(app: typer.Typer) -> None:
     @one_line_errors
     def df_cmd(
         ctx: typer.Context,
-        k_h: Optional[str] = typer.Option(None, "--k-h", help="HIGS gain k_h > 0.", show_default=False),
-        omega_h: Optional[str] = typer.Option(None, "--omega-h", help="Integrator frequency omega_h >= 0 (rad/s).",
+        k_h: Optional[str] = typer.Option(None, "--k-h", metavar="K", help="HIGS gain k_h > 0.", show_default=False),
+        omega_h: Optional[str] = typer.Option(None, "--omega-h", metavar="W", help="Integrator frequency omega_h >= 0 (rad/s).",
                                               show_default=False),
-        freq_hz: Optional[str] = typer.Option(None, "--freq-hz", help="Comma list of frequencies in Hz.",
+        freq_hz: Optional[str] = typer.Option(None, "--freq-hz", metavar="F,...", help="Comma list of frequencies in Hz.",
                                               show_default=False),
-        freq_rad_s: Optional[str] = typer.Option(None, "--freq-rad-s", help="Comma list of frequencies in rad/s.",
+        freq_rad_s: Optional[str] = typer.Option(None, "--freq-rad-s", metavar="F,...", help="Comma list of frequencies in rad/s.",
                                                  show_default=False),
-        harmonics: Optional[str] = typer.Option(None, "--harmonics", help="Comma list of harmonic orders, e.g. 1,3,5.",
+        harmonics: Optional[str] = typer.Option(None, "--harmonics", metavar="N,...", help="Comma list of harmonic orders, e.g. 1,3,5.",
                                                 show_default=False),
-        sample_rate_hz: Optional[str] = typer.Option(None, "--sample-rate-hz",
+        sample_rate_hz: Optional[str] = typer.Option(None, "--sample-rate-hz", metavar="FS",
                                                      help="Also the sampled HIGS DF at this rate.", show_default=False),
-        json_path: Optional[str] = typer.Option(None, "--json", help="Write the table as JSON.", show_default=False),
-        plot: Optional[str] = typer.Option(None, "--plot", help="Write a Bode plot PNG.", show_default=False),
+        json_path: Optional[str] = typer.Option(None, "--json", metavar="PATH", help="Write the table as JSON.", show_default=False),
+        plot: Optional[str] = typer.Option(None, "--plot", metavar="PNG", help="Write a Bode plot PNG.", show_default=False),
     ) -> None:
         if ctx.args:
             fail(f"unexpected argument or unknown option {ctx.args[0]!r} (see higs df --help)", 2)

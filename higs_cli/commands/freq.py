@@ -29,14 +29,14 @@ def register(app: typer.Typer) -> None:
     def freq_cmd(
         ctx: typer.Context,
         plant_path: Optional[str] = typer.Argument(None, metavar="PLANT", help="Plant file (YAML).", show_default=False),
-        controller: Optional[str] = typer.Option(None, "--controller", help="Controller file (YAML).",
+        controller: Optional[str] = typer.Option(None, "--controller", metavar="CTRL", help="Controller file (YAML).",
                                                  show_default=False),
-        report: Optional[str] = typer.Option(None, "--report", help="Write report.md, report.html and PNGs here.",
+        report: Optional[str] = typer.Option(None, "--report", metavar="DIR", help="Write report.md, report.html and PNGs here.",
                                              show_default=False),
-        json_path: Optional[str] = typer.Option(None, "--json", help="Write the result as JSON.", show_default=False),
+        json_path: Optional[str] = typer.Option(None, "--json", metavar="PATH", help="Write the result as JSON.", show_default=False),
         sampled: bool = typer.Option(False, "--sampled", help="Use the sampled HIGS (needs a sample rate)."),
-        points: str = typer.Option("1500", "--points", help="Log-grid points for a model (FRD uses its own grid)."),
-        clearance: str = typer.Option("0.1", "--clearance", help="Required min |1 - lambda| of the eigenloci."),
+        points: str = typer.Option("1500", "--points", metavar="N", help="Log-grid points for a model (FRD uses its own grid)."),
+        clearance: str = typer.Option("0.1", "--clearance", metavar="D", help="Required min |1 - lambda| of the eigenloci."),
     ) -> None:
         if ctx.args:
             fail(f"unexpected argument or unknown option {ctx.args[0]!r} (see higs freq --help)", 2)

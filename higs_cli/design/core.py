@@ -69,25 +69,22 @@ def sweep_implementation(plant: Plant, options: DesignOptions) -> tuple[Implemen
 
 
 def resolve_scenario(plant: Plant, options: DesignOptions) -> tuple[Any, list[str]]:
-    """The scenario the sweep scores: the explicit one, else the paper's pulse train (10 Hz,
-    amplitude 0.1, two periods) slowed down for plants whose first resonance is below 1 kHz, so
-    that every half period spans 50 resonance periods."""
-    from ..sim.scenarios import Scenario
+    """The scenario the sweep scores: ``options.scenario``, slowed down (frequency and duration
+    scaled together) when ``adapt_scenario`` and the first resonance is below 100 times the pulse
+    frequency, so that every half period spans 50 resonance periods and the loop can settle."""
+    from dataclasses import replace
 
-    if options.scenario is not None:
-        return options.scenario, []
-    notes = []
-    f = options.pulse_hz
-    if f is None:
-        f1 = float(np.min(first_resonance(plant.ss))) / (2 * math.pi)
-        f = min(10.0, float(f"{f1 / 100:.2g}"))
-        if f < 10.0:
-            notes.append(f"pulse train slowed to {f:g} Hz (first resonance {f1:.3g} Hz) so that the loop can "
-                         "settle between edges; --pulse-hz sets it")
-    period = 1.0 / f
-    dur = options.duration_s or (2 * period if options.scenario_kind == "pulse" else period)
-    return Scenario(kind=options.scenario_kind, duration_s=dur, amplitude=options.amplitude,
-                    frequency_hz=f), notes
+    sc = options.scenario
+    if not options.adapt_scenario or plant.ss is None:
+        return sc, []
+    f1 = float(np.min(first_resonance(plant.ss))) / (2 * math.pi)
+    f = float(f"{f1 / 100:.2g}")
+    if f >= sc.frequency_hz:
+        return sc, []
+    factor = sc.frequency_hz / f
+    new = replace(sc, frequency_hz=f, duration_s=sc.duration_s * factor, start_s=sc.start_s * factor)
+    return new, [f"scenario slowed {factor:.3g}x for this plant (first resonance {f1:.3g} Hz): "
+                 f"{new.kind} at {f:g} Hz over {new.duration_s:.3g} s; --pulse-hz/--duration set it"]
 
 
 def open_loop_metrics(plant: Plant, scenario, implementation: Implementation) -> dict[str, Any]:

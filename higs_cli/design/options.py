@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from ..errors import InputError
@@ -40,11 +40,11 @@ class DesignOptions:
     grid_span: tuple[float, float] = GRID_SPAN
     gain_fractions: tuple[float, ...] = DEFAULT_FRACTIONS
     omega_h: tuple[float, ...] | None = None
-    scenario: Scenario | None = None        # explicit scenario; None: built from the fields below
-    scenario_kind: str = "pulse"
-    duration_s: float | None = None         # None: two pulse periods (pulse) or one (step)
-    pulse_hz: float | None = None           # None: min(10 Hz, first resonance / 100)
-    amplitude: float = 0.1
+    # The paper's experiment (10 Hz pulse train, amplitude 0.1, 0.2 s). With adapt_scenario, plants
+    # whose first resonance is below 1 kHz get it slowed down (frequency and duration scaled
+    # together) to first resonance / 100; DesignResult.scenario is what was actually scored.
+    scenario: Scenario = field(default_factory=Scenario)
+    adapt_scenario: bool = True
     metric: str = "settling"
     weights: tuple[float, float, float] = (1.0, 1.0, 1.0)
     max_overshoot: float | None = None
@@ -78,11 +78,11 @@ class DesignOptions:
             raise InputError(CLI, "--weights", "expected three numbers >= 0 (settling, overshoot, iae), not all 0")
         if self.max_overshoot is not None and not (math.isfinite(self.max_overshoot) and self.max_overshoot >= 0):
             raise InputError(CLI, "--max-overshoot", f"expected a percentage >= 0, got {self.max_overshoot:g}")
-        kind = self.scenario.kind if self.scenario is not None else self.scenario_kind
-        if kind not in ("pulse", "step"):
-            raise InputError(CLI, "--scenario", f"expected pulse or step, got {kind!r}")
-        for name, v in (("--duration", self.duration_s), ("--pulse-hz", self.pulse_hz), ("--amplitude", self.amplitude)):
-            if v is not None and not (math.isfinite(v) and v > 0):
+        sc = self.scenario
+        if sc.kind not in ("pulse", "step"):
+            raise InputError(CLI, "--scenario", f"expected pulse or step, got {sc.kind!r}")
+        for name, v in (("--duration", sc.duration_s), ("--pulse-hz", sc.frequency_hz), ("--amplitude", sc.amplitude)):
+            if not (math.isfinite(v) and v > 0):
                 raise InputError(CLI, name, f"expected a number > 0, got {v:g}")
         if not 2 <= self.grid_points <= 200:
             raise InputError(CLI, "--grid-points", f"expected 2 to 200, got {self.grid_points}")
@@ -106,7 +106,5 @@ class DesignOptions:
                 "margin": self.margin, "max_dc_gain_increase": self.max_dc_gain_increase,
                 "min_gain": self.min_gain, "grid": self.grid, "grid_points": self.grid_points,
                 "grid_span": self.grid_span, "gain_fractions": self.gain_fractions, "omega_h": self.omega_h,
-                "scenario": self.scenario.to_dict() if self.scenario is not None else
-                {"kind": self.scenario_kind, "duration_s": self.duration_s, "pulse_hz": self.pulse_hz,
-                 "amplitude": self.amplitude}, "metric": self.metric, "weights": self.weights,
+                "scenario": self.scenario.to_dict(), "adapt_scenario": self.adapt_scenario, "metric": self.metric, "weights": self.weights,
                 "max_overshoot": self.max_overshoot, "refine_rounds": self.refine_rounds, "force": self.force}

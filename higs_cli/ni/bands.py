@@ -49,7 +49,15 @@ class Evaluator:
         self.calls += omega.size
         eye = np.eye(self.n)
         M = 1j * omega[:, None, None] * eye[None] - self.H[None]
-        X = np.linalg.solve(M, np.broadcast_to(self.Bq, (omega.size,) + self.Bq.shape))
+        try:
+            X = np.linalg.solve(M, np.broadcast_to(self.Bq, (omega.size,) + self.Bq.shape))
+        except np.linalg.LinAlgError:  # exactly on an imaginary-axis pole: that point is NaN
+            X = np.full((omega.size,) + self.Bq.shape, np.nan, complex)
+            for k in range(omega.size):
+                try:
+                    X[k] = np.linalg.solve(M[k], self.Bq)
+                except np.linalg.LinAlgError:
+                    pass
         G = self.Cq[None] @ X + self.Dk[None]
         Hs = 1j * (G - np.conj(np.swapaxes(G, 1, 2)))
         xn = np.linalg.norm(X, axis=(1, 2))
@@ -59,7 +67,10 @@ class Evaluator:
     def lam(self, omega: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(eigenvalues ascending (nf, p), round-off level (nf,))."""
         Hs, tol = self.herm(omega)
+        bad = ~np.all(np.isfinite(Hs), axis=(1, 2))
+        Hs[bad] = 0.0
         lam = np.linalg.eigvalsh(Hs)
+        lam[bad] = np.nan
         if self.alt is not None:
             la, ta = self.alt.lam(omega)
             diff = np.abs(la[:, 0] - lam[:, 0])
@@ -68,6 +79,8 @@ class Evaluator:
 
     def lam_min(self, w: float) -> float:
         Hs, _ = self.herm(np.array([w]))
+        if not np.all(np.isfinite(Hs)):
+            return float("nan")
         return float(np.linalg.eigvalsh(Hs)[0, 0])
 
 
@@ -219,6 +232,8 @@ def scan_bands(ss: StateSpace, poles: np.ndarray, candidates: np.ndarray, *, per
     if inner:
         lp, tp = ev.lam(np.asarray(inner, float))
         for w, l0, t0 in zip(inner, lp[:, 0], tp):
+            if any(abs(w - u) <= 1e-7 * u for u in undamped):
+                continue  # on a lossless pole: H is not defined there
             if abs(l0) <= t0 and all(abs(w - c) > 1e-6 * w for c in crossings):
                 touching.append(float(w))
     return BandScan(tuple(bands), tuple(sorted(crossings)), float(np.min(rel)) if rel.size else 0.0,

@@ -85,6 +85,57 @@ def structural_checks(ss: StateSpace, T: np.ndarray, Tinv: np.ndarray) -> Struct
             axis_list.append(complex(0.0, abs(lam.imag)))
         detail += f"; {on_axis.size} pole(s) on the imaginary axis ({origin} at the origin)"
     checks.append(Check("stable", stable, max_re, detail))
+    # lossless modes: H(w) = 0 between imaginary-axis poles, so the frequency test cannot see their
+    # sign; NI needs the residue K = lim (s - jw0) j G(s) to be Hermitian PSD at every such pole
+    axis_nz = [p for p in axis_list if abs(p.imag) > 0]
+    if stable and axis_nz:
+        lam_m, V = np.linalg.eig(Am)
+        try:
+            W = np.linalg.inv(V)
+        except np.linalg.LinAlgError:
+            W = None
+        worst_r, where = np.inf, None
+        if W is not None:
+            for p in axis_nz:
+                idx = np.abs(lam_m - p) <= 1e-7 * max(np.max(np.abs(lam_m)), 1e-300)
+                if not np.any(idx):
+                    continue
+                R = Cm @ V[:, idx] @ W[idx] @ Bm
+                K = 1j * R
+                nr = max(np.linalg.norm(R, 2), 1e-300)
+                herm_err = np.linalg.norm(K - K.conj().T, 2) / nr
+                kmin = np.linalg.eigvalsh(0.5 * (K + K.conj().T))[0] / nr
+                score = min(kmin, -herm_err)
+                if score < worst_r:
+                    worst_r, where = score, p.imag
+        ok_r = bool(W is not None and worst_r >= -1e-6)
+        checks.append(Check("imaginary-axis poles: j * residue >= 0", ok_r, float(worst_r) if np.isfinite(worst_r) else None,
+                            "min over lossless poles of lambda_min(herm(jR))/||R|| and -||skew(jR)||/||R||"
+                            + (f"; worst at {where:.6g} rad/s" if where is not None else "")))
+        if not ok_r:
+            causes.append(f"wrong-sign lossless mode at {where:.6g} rad/s (residue j R not >= 0)" if where is not None
+                          else "residues at imaginary-axis poles could not be computed")
+    # a double pole at the origin is invisible to the frequency test too (G(jw) ~ -M2/w^2 is real):
+    # NI needs M2 = lim_{s->0} s^2 G(s) Hermitian PSD (Xiong, Petersen, Lanzon 2010)
+    if stable and origin:
+        nzp = np.abs(poles)[np.abs(poles) > tol_re]
+        eps_s = 1e-5 * (np.min(nzp) if nzp.size else 1.0)
+
+        def s2G(x: float) -> np.ndarray:
+            return x * x * (Cm @ np.linalg.solve(x * np.eye(n) - Am, Bm) + D)
+
+        try:
+            M2 = 2 * s2G(eps_s) - s2G(2 * eps_s)  # Richardson: removes the O(s) term
+            nm = max(np.linalg.norm(M2, 2), 1e-300)
+            m2 = np.linalg.eigvalsh(0.5 * (M2 + M2.T))
+            big = nm > 1e-9 * np.linalg.norm(Cm) * np.linalg.norm(Bm)  # else no double pole at all
+            ok2 = (not big) or (m2[0] >= -1e-6 * nm and np.linalg.norm(M2 - M2.T, 2) <= 1e-6 * nm)
+        except np.linalg.LinAlgError:
+            ok2, m2 = True, np.zeros(1)
+        checks.append(Check("origin: lim s^2 G(s) >= 0", bool(ok2), float(m2[0]),
+                            "double-pole coefficient at s = 0 (Richardson estimate at small real s)"))
+        if not ok2:
+            causes.append(f"double pole at the origin with negative coefficient (lim s^2 G(s) has eigenvalue {m2[0]:.4g})")
     if not stable:
         causes.append("unstable plant (a pole in the open right half-plane or a non-simple imaginary-axis pole)")
 

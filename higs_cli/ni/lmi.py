@@ -33,7 +33,7 @@ def _solve(prob) -> str:
     import cvxpy as cp
 
     try:
-        prob.solve(solver=cp.CLARABEL, tol_feas=1e-10, tol_gap_abs=1e-10, tol_gap_rel=1e-10)
+        prob.solve(solver=cp.CLARABEL, tol_feas=1e-9, tol_gap_abs=1e-9, tol_gap_rel=1e-9)
     except cp.error.SolverError as exc:
         return f"solver error: {exc}"
     return str(prob.status)
@@ -90,7 +90,7 @@ def _null_split(Q: np.ndarray, scale: float) -> tuple[np.ndarray, np.ndarray]:
     return qv[:, ~null], qv[:, null]
 
 
-def pr_problem(Ah, Bh, Ch, mags, blocks, *, margin: float = 0.0):
+def pr_problem(Ah, Bh, Ch, mags, blocks, *, margin: float = 0.0, hurwitz: bool = False):
     """Positive-real LMI of F = (A, B, CA, CB) in scaled coordinates, facially reduced.
 
     [[P A + A^T P, P B - A^T C^T], [B^T P - C A, -Q]] <= 0 with Q = CB + B^T C^T. On null(Q) = N the
@@ -105,10 +105,9 @@ def pr_problem(Ah, Bh, Ch, mags, blocks, *, margin: float = 0.0):
     n, m = Bh.shape
     Pb = sym_basis(n)
     y = cp.Variable(Pb.shape[1])
-    t = cp.Variable()
     s = 1.0 / np.sqrt(mags)
     I = sp.identity(n, format="csr")
-    Asp = sp.csr_matrix(np.where(np.abs(Ah) > 0, Ah, 0.0))
+    Asp = sp.csr_matrix(Ah)
     SS = sp.diags(np.kron(s, s))
     ML = SS @ (sp.kron(Asp.T, I) + sp.kron(I, Asp.T)) @ Pb  # vec(S (P A + A^T P) S)
     Q = Ch @ Bh + Bh.T @ Ch.T
@@ -119,9 +118,26 @@ def pr_problem(Ah, Bh, Ch, mags, blocks, *, margin: float = 0.0):
         # vec(P B N) = ((B N)^T kron I) vec(P); rows normalized by the mode's size
         BN, AN = Bh @ N, ACt @ N
         rows = _block_rows(AN, blocks)
-        Me = (sp.diags(np.tile(1.0 / rows, N.shape[1])) @ sp.csr_matrix(np.kron(BN.T, np.eye(n))) @ Pb).toarray()
-        Me, be = _independent_rows(Me, np.ravel(AN / rows[:, None], order="F"))
-        cons.append(Me @ y == be)
+        # (BN)^T P (BN) is symmetric, so k(k-1)/2 of these equations are redundant, and a
+        # rank-deficient equality block makes the interior-point KKT system singular. Split the
+        # rows with an orthogonal basis [U1 U2] of R^n, U1 spanning range(BN): keep all of
+        # U2^T (P B N - A^T C^T N) = 0 and only the upper triangle of (BN)^T (P B N - A^T C^T N) = 0.
+        k = N.shape[1]
+        Uf, sv, _ = np.linalg.svd(BN, full_matrices=True)
+        r = int(np.sum(sv > 1e3 * _EPS * max(sv[0], 1e-300))) if sv.size else 0
+        Mfull = sp.csr_matrix(np.kron(BN.T, np.eye(n))) @ Pb  # vec(P B N), column-major
+        bfull = np.ravel(AN, order="F")
+        if r == k:
+            L2 = np.kron(np.eye(k), Uf[:, k:].T)  # vec(U2^T X)
+            iu = np.triu_indices(k)
+            L1 = np.kron(np.eye(k), BN.T)[iu[0] + iu[1] * k]  # upper triangle of vec((BN)^T X)
+            Lrows = np.vstack([L2, L1])
+            Me = sp.csr_matrix(Lrows) @ Mfull
+            be = Lrows @ bfull
+        else:
+            Me, be = _independent_rows(Mfull.toarray(), bfull)
+        scale_r = np.maximum(np.abs(Me).max(axis=1).toarray().ravel(), 1e-300)
+        cons.append(sp.diags(1.0 / scale_r) @ Me @ y == be / scale_r)
     Lyap = _mat(cp, ML, y, (n, n))
     Lyap = (Lyap + Lyap.T) / 2 + margin * np.eye(n)
     if R.shape[1]:
@@ -137,7 +153,8 @@ def pr_problem(Ah, Bh, Ch, mags, blocks, *, margin: float = 0.0):
     Ph = _mat(cp, Pb, y, (n, n))
     # zero objective: the interior-point method then returns a point near the analytic centre,
     # which converges in far fewer iterations than maximizing a margin on this thin set
-    cons += [(Ph + Ph.T) / 2 >> 0]
+    if not hurwitz:  # for Hurwitz A, P A + A^T P <= 0 already implies P >= 0 (Lyapunov): half the cones
+        cons += [(Ph + Ph.T) / 2 >> 0]
     return cp.Problem(cp.Minimize(0), cons), (lambda: (Pb @ y.value).reshape((n, n), order="F")), y
 
 
@@ -239,7 +256,8 @@ def certify_lmi(ss: StateSpace, co: Coordinates) -> Certificate:
             cert = xiong_from_Y(ss, co.T @ Yh @ co.T.T, Yh, st2, co.kind, time.perf_counter() - t0)
             if cert.verified:
                 return cert
-    prob, Pget, y = pr_problem(Ah, Bh, Ch, co.magnitudes, co.blocks)
+    hurwitz = bool(np.max(np.linalg.eigvals(ss.A).real) < -1e3 * _EPS * max(np.linalg.norm(ss.A, 2), 1e-300))
+    prob, Pget, y = pr_problem(Ah, Bh, Ch, co.magnitudes, co.blocks, hurwitz=hurwitz)
     status = _solve(prob)
     if y.value is None:
         return _nan_cert(n, status, "xiong" if det_ok else "generalized", co.kind, time.perf_counter() - t0)

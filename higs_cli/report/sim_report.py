@@ -114,15 +114,16 @@ def metrics_table(result: Any):
     """A rich table: open vs closed loop per output."""
     from rich.table import Table
 
-    def f(v, scale=1.0, fmt="{:.4g}"):
+    def f(v, scale=1.0, fmt="{:.3g}"):
         return "-" if v is None else fmt.format(v * scale)
 
-    tab = Table(title=f"{result.scenario.kind} scenario, {result.engine} engine", show_lines=False)
-    for col in ("output", "loop", "peak", "overshoot %", "settling 2% (ms)", "rise (ms)", "IAE", "final"):
-        tab.add_column(col, justify="right" if col not in ("output", "loop") else "left")
+    tab = Table(title=f"{result.scenario.kind} scenario, {result.engine} engine "
+                "(ts2%: worst 2 % settling after an edge; + = not settled by the next edge)", show_lines=False)
+    for col in ("out", "loop", "peak", "ovs %", "ts2% ms", "rise ms", "IAE", "final"):
+        tab.add_column(col, justify="right" if col not in ("out", "loop") else "left", no_wrap=True)
     for ol, cl in zip(result.metrics["open_loop"], result.metrics["closed_loop"]):
         for name, m in (("open", ol), ("closed", cl)):
-            st = f(m.settling_time_s, 1e3) + ("" if m.settled in (None, True) else " (not settled)")
+            st = f(m.settling_time_s, 1e3) + ("" if m.settled in (None, True) else "+")
             tab.add_row(m.output if name == "open" else "", name, f(m.peak), f(m.overshoot_pct, fmt="{:.1f}"),
                         st, f(m.rise_time_s, 1e3), f(m.iae), f(m.final_value))
     return tab

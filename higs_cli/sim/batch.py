@@ -82,6 +82,8 @@ def sweep(ss: StateSpace, ctrl_type: str, k_h: np.ndarray, omega_h: np.ndarray, 
     from .discrete import loop_arrays
     from .metrics import edge_arrays, segment_inputs, segment_starts, truncated_last
 
+    if ctrl_type not in ("higs", "multi_higs", "cascade_higs"):
+        raise InputError("sweep", "ctrl_type", f"expected higs, multi_higs or cascade_higs, got {ctrl_type!r}")
     if scenario.kind == "initial":
         raise InputError("command line", "--scenario", "the sweep measures input edges: use pulse, step, sine, chirp or file")
     k_h = np.atleast_2d(np.asarray(k_h, float))

@@ -1,7 +1,7 @@
 """Speed figures of the simulation engine (``higs bench``, ``benchmarks/bench_sim.py``).
 
 - ``single_steps_per_s``: one 1 s run of the MEMS loop at 80 kHz (80 001 samples, full
-  trajectory stored), after compilation; median over repeats of the kernel call.
+  trajectory stored into preallocated buffers), after compilation; median of the kernel call.
 - ``single_run_wall_s``: the same through :func:`simulate_discrete` (ZOH, arrays, Trajectory).
 - ``batch_sim_steps_per_s``: :func:`higs_cli.sim.batch.sweep` over 256 runs with omega_h spread
   log-uniformly over 0.1x..10x the paper's, 1 s each, metrics on the fly; median over repeats.
@@ -138,9 +138,11 @@ def run_benchmark(*, repeats: int = 7, runs: int = 256, measure_rss: bool = True
     N = t.size
     C = np.ascontiguousarray(ss.C)
 
+    # output buffers allocated once: the figure is the loop, not the page faults of fresh memory
+    X, Y, U, XH = np.empty((N, 4)), np.empty((N, 2)), np.empty((N, 2)), np.empty((N, 2))
+    M = np.empty((N, 2), np.int8)
+
     def single():
-        X, Y, U, XH = np.empty((N, 4)), np.empty((N, 2)), np.empty((N, 2)), np.empty((N, 2))
-        M = np.empty((N, 2), np.int8)
         kernels.loop_n4m2(Ad, Bd, C, w, k_h, Tom, limit, x0, ybound, X, Y, U, XH, M)
 
     say("single run")

@@ -83,12 +83,15 @@ def _chirp_derivs(sc: Scenario, t: float) -> np.ndarray:
     return np.array([np.sin(ph), np.cos(ph) * d1, -np.sin(ph) * d1 ** 2 + np.cos(ph) * d2])
 
 
+_QUINTIC = np.array([[1.0, 1.0, 1.0], [3.0, 4.0, 5.0], [6.0, 12.0, 20.0]])
+
+
 def _chirp_exo(sc: Scenario, m: int, T: float) -> Exo:
     # Quintic Hermite interpolation (value, slope, curvature at both knots) with knot spacing
-    # 0.1 / omega_max: interpolation error ~ (omega h)^6 / 46080 ~ 2e-11 of the amplitude.
+    # 0.2 / omega_max: interpolation error ~ (omega h)^6 / 46080 ~ 1.4e-9 of the amplitude.
     wmax = 2 * np.pi * max(sc.frequency_hz, sc.f1_hz)
     # scaled state q_i = c_i h^i (all of the order of the amplitude): dq_i/dt = (i + 1) q_{i+1} / h
-    n_seg = max(1, int(np.ceil(T * wmax / 0.1)))
+    n_seg = max(1, int(np.ceil(T * wmax / 0.2)))
     h0 = T / n_seg
     S = np.diag(np.arange(1.0, 6.0) / h0, 1)
     H = sc.amplitude * sc._mask(m)[:, None] * np.eye(1, 6)
@@ -100,13 +103,14 @@ def _chirp_exo(sc: Scenario, m: int, T: float) -> Exo:
         h = b - a
         d0 = _chirp_derivs(sc, a + (1e-15 if a == sc.start_s else 0.0))
         d1 = _chirp_derivs(sc, b) if b > sc.start_s else np.zeros(3)
-        # Taylor coefficients c0..c5 of the quintic on [0, h]
-        c = np.zeros(6)
-        c[:3] = d0 * np.array([1.0, 1.0, 0.5])
-        P = np.array([[h ** 3, h ** 4, h ** 5], [3 * h ** 2, 4 * h ** 3, 5 * h ** 4], [6 * h, 12 * h ** 2, 20 * h ** 3]])
-        rhs = d1 - np.array([c[0] + c[1] * h + c[2] * h * h, c[1] + 2 * c[2] * h, 2 * c[2]])
-        c[3:] = np.linalg.solve(P, rhs)
-        segs.append((float(a), float(b), c * h0 ** np.arange(6)))   # xi = scaled Taylor coefficients
+        # coefficients q_i = c_i h^i of the quintic in sigma = tau / h (well scaled)
+        q = np.zeros(6)
+        q[:3] = d0 * np.array([1.0, h, 0.5 * h * h])
+        r1 = d1 * np.array([1.0, h, h * h])
+        rhs = r1 - np.array([q[0] + q[1] + q[2], q[1] + 2 * q[2], 2 * q[2]])
+        q[3:] = np.linalg.solve(_QUINTIC, rhs)
+        # xi: the same coefficients on the common scale h0 (dq_i/dt = (i + 1) q_{i+1} / h0)
+        segs.append((float(a), float(b), q * (h0 / h) ** np.arange(6)))
     return Exo(S, H, tuple(segs), wmax, False)
 
 
@@ -228,14 +232,15 @@ class LoopModel:
         return ModeData(M=M, E=E, dE=dE, U=U, R=R, blocks=blocks, bmat=bmat)
 
     def spectral_speed(self) -> float:
-        """Largest |eigenvalue| over all modes and the input frequency (rad/s)."""
+        """Largest |eigenvalue| over all modes (plant + HIGS states) and the input frequency (rad/s)."""
         from itertools import product
 
         sp = float(np.max(np.abs(np.linalg.eigvals(self.ss.A)), initial=0.0)) if self.n else 0.0
         for modes in product((MODE_INTEGRATOR, MODE_GAIN), repeat=self.nh):
             M = self.mode(tuple(modes)).M[:self.n + self.nh, :self.n + self.nh]
             sp = max(sp, float(np.max(np.abs(np.linalg.eigvals(M)), initial=0.0)))
-        sp = max(sp, self.exo.omega, float(np.max(self.om, initial=0.0)))
+        # omega_h itself is not a rate (omega_h / k_h is); the mode matrices carry its effect
+        sp = max(sp, self.exo.omega)
         return sp
 
     def prepare(self, md: ModeData, hs: float) -> None:

@@ -56,7 +56,7 @@ def divergence_bound(ss: StateSpace, w: np.ndarray, x0: np.ndarray) -> float:
         g = float(np.max(np.abs(ss.D - ss.C @ np.linalg.solve(ss.A, ss.B)), initial=0.0)) * ss.n_inputs
     except np.linalg.LinAlgError:
         g = float(np.linalg.norm(ss.C, 2) * np.linalg.norm(ss.B, 2) + np.linalg.norm(ss.D, 2))
-    scale = max(g * wmax, float(np.max(np.abs(ss.C @ x0), initial=0.0)), float(np.linalg.norm(ss.D, 2)) * wmax)
+    scale = max(g * wmax, float(np.linalg.norm(ss.C, 2) * np.linalg.norm(x0)), float(np.linalg.norm(ss.D, 2)) * wmax)
     return 1e300 if scale == 0.0 or not np.isfinite(scale) else 1e8 * scale
 
 

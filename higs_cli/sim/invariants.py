@@ -10,8 +10,11 @@ HIGS dissipation, ``V = x_h^2 / (2 k_h)``, ``u = x_h``:
   e' < 0, b < a <= 0 forces e_k < 0 (b in the sector at k), so the integrator moved down and a > b
   can only come from the projection onto k e' > b. The case a < b is symmetric. So only round-off
   shows here; the form with e_k instead of e_{k+1} does *not* hold and is reported for comparison.
-- continuous engine (output on a grid): ``dV <= e du`` integrated with the trapezoidal rule, which
-  is only accurate to O(h^2) per step: reported as behaviour, with its scale.
+- continuous engine (output on a grid): ``dV <= e du`` integrated with the trapezoidal rule, exact
+  in gain mode, O(h^2) on grid intervals containing a mode switch: reported as behaviour, with
+  the number of intervals that show a violation.
+
+Relative violations are relative to the largest storage ``max V`` reached in the run.
 
 Closed-loop storage of the paper (multi-HIGS, given an NI certificate ``Y`` of the plant):
 ``W = 1/2 x^T Y^-1 x + 1/2 x_h^T K_h^-1 x_h - x_h^T C x``. Its decrease is proved for the
@@ -51,7 +54,7 @@ def dissipation_check(tr: Trajectory, controller: Controller) -> dict[str, Any]:
     dV = np.diff(u ** 2, axis=0) / (2 * k)
     du = np.diff(u, axis=0)
     e0, e1 = tr.e[:-1], tr.e[1:]
-    scale = float(np.max(np.abs(e1 * du), initial=0.0))
+    scale = float(np.max(u ** 2 / (2 * k), initial=0.0))   # the largest storage reached
     out: dict[str, Any] = {}
     if tr.engine == "discrete":
         main = np.max(dV - e1 * du, initial=0.0)
@@ -59,8 +62,11 @@ def dissipation_check(tr: Trajectory, controller: Controller) -> dict[str, Any]:
         out["dissipation_form"] = "step-advanced: V[k+1]-V[k] <= e[k+1] (u[k+1]-u[k]) (exact for the sampled HIGS)"
         out["dissipation_backward_form_max_violation"] = max(float(other), 0.0)
     else:
-        main = np.max(dV - 0.5 * (e0 + e1) * du, initial=0.0)
-        out["dissipation_form"] = "dV <= e du, trapezoidal rule on the output grid (O(h^2) per step)"
+        slack = dV - 0.5 * (e0 + e1) * du
+        main = np.max(slack, initial=0.0)
+        out["dissipation_form"] = ("dV <= e du, trapezoidal rule on the output grid (exact in gain mode, "
+                                   "O(h^2) error on intervals that contain a mode switch)")
+        out["dissipation_violating_intervals"] = int(np.count_nonzero(slack > 1e-12 * max(scale, 1e-300)))
     out["dissipation_max_violation"] = max(float(main), 0.0)
     out["dissipation_relative_violation"] = out["dissipation_max_violation"] / scale if scale > 0 else 0.0
     return out

@@ -10,6 +10,10 @@ One step of the loop, sample period ``T``, for sample ``k`` (see :mod:`higs_cli.
 Cascade (SISO): e1 = y, e2 = x1 (output of H1), u = x2; each stage integrates then projects.
 ``ctype``: 0 open loop (u = w, y = C x + D u), 1 single/multi HIGS (one per channel), 2 cascade.
 
+Subnormal numbers: a well-damped loop decays to 1e-300 within a second, and subnormal arithmetic
+is ~10x slower; every ``FLUSH_EVERY`` samples, state entries below ``tiny`` (1e-290 of the
+divergence bound, far below any round-off of the run) are set to 0.
+
 Only FMA contraction is allowed as fast-math: the projection is done with plain comparisons
 against the very product ``k_h * e`` that the invariant check recomputes, so the sector holds
 exactly at every sample.
@@ -21,6 +25,7 @@ import numpy as np
 from numba import njit
 
 FM = {"contract"}
+FLUSH_EVERY = 32
 GAIN = 1
 INTEGRATOR = 0
 
@@ -74,7 +79,15 @@ def loop_generic(Ad, Bd, C, D, w, ctype, k_h, Tom, delay, limit, x0, ybound,
         e[0] = y[0]
         e[1] = 0.0
     events = 0
+    tiny = 1e-290 * ybound if ybound < 1e200 else 0.0
     for k in range(N):
+        if k % FLUSH_EVERY == 0:
+            for i in range(n):
+                if abs(x[i]) < tiny:
+                    x[i] = 0.0
+            for i in range(nh):
+                if abs(xh[i]) < tiny:
+                    xh[i] = 0.0
         slot = k % (delay + 1)
         if ctype == 1:
             for i in range(m):
@@ -165,7 +178,15 @@ def loop_n4m2(Ad, Bd, C, w, k_h, Tom, limit, x0, ybound, X, Y, U, XH, M):
     m0 = 0
     m1 = 0
     events = 0
+    tiny = 1e-290 * ybound if ybound < 1e200 else 0.0
     for k in range(N):
+        if k % FLUSH_EVERY == 0:
+            x_0 = 0.0 if abs(x_0) < tiny else x_0
+            x_1 = 0.0 if abs(x_1) < tiny else x_1
+            x_2 = 0.0 if abs(x_2) < tiny else x_2
+            x_3 = 0.0 if abs(x_3) < tiny else x_3
+            h0 = 0.0 if abs(h0) < tiny else h0
+            h1 = 0.0 if abs(h1) < tiny else h1
         u0 = w[k, 0] + min(max(h0, -l0), l0)
         u1 = w[k, 1] + min(max(h1, -l1), l1)
         X[k, 0] = x_0

@@ -44,6 +44,7 @@ def _chunk(Ad, Bd, C, bw, ctype, K, TOm, delay, limit, x0, seg, lev, band, sgn, 
     settle = np.zeros((p, L))
     settled = np.ones((p, L), np.bool_)
     div = np.zeros(L, np.bool_)
+    tiny = 1e-290 * ybound if ybound < 1e200 else 0.0
     for i in range(n):
         for l in range(L):
             x[i, l] = x0[i]
@@ -66,6 +67,14 @@ def _chunk(Ad, Bd, C, bw, ctype, K, TOm, delay, limit, x0, seg, lev, band, sgn, 
             for l in range(L):
                 last[i, l] = k0 - 1.0
         for k in range(k0, k1):
+            if k % 32 == 0:  # keep decayed states out of slow subnormal arithmetic (see kernels.py)
+                for l in range(L):
+                    for i in range(n):
+                        if abs(x[i, l]) < tiny:
+                            x[i, l] = 0.0
+                    for i in range(c):
+                        if abs(xh[i, l]) < tiny:
+                            xh[i, l] = 0.0
             # metrics on sample k
             for i in range(p):
                 for l in range(L):
@@ -200,6 +209,7 @@ def _chunk_n4m2(Ad, Bd, C, bw, K, TOm, limit, x0, seg, lev, band, sgn, ybound, T
     c10, c11, c12, c13 = C[1, 0], C[1, 1], C[1, 2], C[1, 3]
     l0, l1 = limit[0], limit[1]
     st = np.zeros((26, L))
+    tiny = 1e-290 * ybound if ybound < 1e200 else 0.0
     settle = np.zeros((2, L))
     settled = np.ones((2, L), np.bool_)
     div = np.zeros(L, np.bool_)
@@ -224,6 +234,11 @@ def _chunk_n4m2(Ad, Bd, C, bw, K, TOm, limit, x0, seg, lev, band, sgn, ybound, T
                 st[22 + i, l] = band[si, i, l]
                 st[24 + i, l] = sgn[si, i, l]
         for k in range(ks, ke):
+            if k % 32 == 0:  # keep decayed states out of slow subnormal arithmetic (see kernels.py)
+                for r in range(8):
+                    for l in range(L):
+                        if abs(st[r, l]) < tiny:
+                            st[r, l] = 0.0
             w0, w1, w2, w3 = bw[k, 0], bw[k, 1], bw[k, 2], bw[k, 3]
             kf1 = k + 1.0
             for l in range(L):

@@ -124,3 +124,17 @@ def test_fixed_objective_sweeps_only_omega(mems_plant):
     assert r.sweep.gain_fractions == (1.0,)
     assert np.allclose(r.sweep.k_h, np.array(r.controller.k_h)[None, :])
     assert r.lmi.gain_fraction == 0.9 and r.guarantee == "theorem"
+
+
+def test_scenario_adapts_to_slow_plants(mems_plant):
+    from higs_cli.design.core import resolve_scenario
+
+    sc, notes = resolve_scenario(mems_plant, DesignOptions())
+    assert sc == Scenario() and not notes          # the paper's experiment, unchanged for the MEMS
+    wd = 2 * np.pi * 50 * np.sqrt(1 - 0.02 ** 2)   # damped frequency of a 50 Hz mode
+    plant = Plant(name="slow", ss=modal_plant([2 * np.pi * 50], [0.02], np.array([[1.0]])))
+    sc, notes = resolve_scenario(plant, DesignOptions())
+    assert sc.frequency_hz == pytest.approx(float(f"{wd / (2 * np.pi) / 100:.2g}"))
+    assert sc.duration_s * sc.frequency_hz == pytest.approx(2.0)   # still two pulse periods
+    fixed, _ = resolve_scenario(plant, DesignOptions(adapt_scenario=False))
+    assert fixed == Scenario()

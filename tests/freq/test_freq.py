@@ -73,14 +73,18 @@ def test_mems_resonance_peaks_drop_and_match_independent_recomputation(mems_plan
 
 
 def test_sampled_loop_approaches_continuous_at_high_rate(mems_plant, paper_controller):
+    # sampled HIGS + ZOH -> continuous HIGS as T -> 0, at first order in T
     from higs_cli.plant import Implementation
 
-    fast = Controller("multi_higs", paper_controller.k_h, paper_controller.omega_h,
-                      implementation=Implementation(sample_rate_hz=2e7))
-    cont = F.frequency_response(mems_plant, paper_controller, points=300).responses[0].peaks
-    samp = F.frequency_response(mems_plant, fast, sampled=True, points=300).responses[0].peaks
-    for a, b in zip(cont, samp):
-        assert b.closed_loop_peak_db == pytest.approx(a.closed_loop_peak_db, abs=0.02)
+    cont = F.frequency_response(mems_plant, paper_controller, points=200).responses[0]
+    errs = []
+    for fs in (1.6e6, 6.4e6):
+        fast = Controller("multi_higs", paper_controller.k_h, paper_controller.omega_h,
+                          implementation=Implementation(sample_rate_hz=fs))
+        samp = F.frequency_response(mems_plant, fast, sampled=True, points=200).responses[0]
+        assert np.array_equal(samp.omega_rad_s, cont.omega_rad_s)
+        errs.append(np.max(np.abs(samp.closed_loop - cont.closed_loop)) / np.max(np.abs(cont.closed_loop)))
+    assert errs[1] < 0.015 and errs[0] / errs[1] == pytest.approx(4.0, rel=0.15)
 
 
 def write_frd_plant(tmp_path, ss, f_hz, name="frd_only"):
@@ -167,3 +171,18 @@ def test_tuning_rejects_bad_requests(mems_plant):
         F.tune_omega_frd(mems_plant, [0.5, 0.5], "cascade_higs")
     with pytest.raises(InputError):
         F.tune_omega_frd(mems_plant, [0.5, 0.5], "multi_higs", objective="bandwidth")
+
+
+def test_eigenloci_check_fails_near_the_dc_limit(tmp_path):
+    # k_h G(0) = 0.95 with a slow integrator: the DF is about k_h at low frequency, lambda -> 0.95
+    ss = siso_mode()
+    plant = Plant(name="mode", ss=ss)
+    ctrl = Controller("higs", (0.95,), (1e4,))
+    res = F.frequency_response(plant, ctrl, points=300)
+    e = res.responses[0].eigenloci
+    assert not e.passed and not res.passed
+    w = np.concatenate([np.logspace(1, 5, 20000), res.responses[0].omega_rad_s])
+    lam = direct_G(ss, w)[:, 0, 0] * E.describing_function_complex_form(0.95, 1e4, w)
+    assert np.abs(1 - lam).min() >= e.min_distance - 1e-12
+    assert e.min_distance == pytest.approx(np.abs(1 - lam).min(), rel=1e-6)
+    assert e.min_distance < 0.051

@@ -114,7 +114,7 @@ def test_non_square_is_input_error():
     assert "state_space.B/C" in str(exc.value) and "ns.yaml" in str(exc.value)
 
 
-@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=15, deadline=None, database=None, suppress_health_check=[HealthCheck.too_slow])
 @given(seed=st.integers(0, 10_000), ports=st.integers(1, 3), modes=st.integers(1, 6), undamped=st.booleans())
 def test_random_collocated_never_not_ni(seed, ports, modes, undamped):
     rng = np.random.default_rng(seed)
@@ -132,12 +132,14 @@ def test_random_collocated_never_not_ni(seed, ports, modes, undamped):
         np.testing.assert_allclose(ss.C @ Y @ ss.C.T, r.dc_gain, rtol=1e-3, atol=1e-3 * np.abs(r.dc_gain).max())
 
 
-@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=25, deadline=None, database=None, suppress_health_check=[HealthCheck.too_slow])
 @given(seed=st.integers(0, 10_000), ports=st.integers(1, 3), modes=st.integers(1, 6),
-       kind=st.sampled_from(["flip", "velocity", "flip_one"]))
-def test_random_broken_never_ni(seed, ports, modes, kind):
+       kind=st.sampled_from(["flip", "velocity", "flip_one"]), undamped=st.booleans())
+def test_random_broken_never_ni(seed, ports, modes, kind, undamped):
+    """Lossless plants too: there j(G - G*) = 0 between the poles and only the residues show the sign."""
     rng = np.random.default_rng(seed)
-    ss = random_collocated_modal(rng, modes, ports, omega_range=(10.0, 1e4), zeta_range=(1e-3, 0.1))
+    ss = random_collocated_modal(rng, modes, ports, omega_range=(10.0, 1e4), zeta_range=(1e-3, 0.1),
+                                 undamped=undamped)
     if kind == "flip":
         ss = StateSpace(ss.A, ss.B, -ss.C, ss.D)
     elif kind == "velocity":
@@ -148,3 +150,39 @@ def test_random_broken_never_ni(seed, ports, modes, kind):
         ss = StateSpace(ss.A, ss.B, C, ss.D)
     r = certify(P(ss))
     assert r.verdict == "not_ni", r.summary
+
+
+def test_non_minimal_realizations():
+    """A hidden stable mode leaves G NI (LMI not attempted, minimality reported); a hidden unstable
+    mode makes the plant internally unstable: not NI."""
+    b = mass_spring_chain([1.0, 2.0], [100.0, 50.0], [0.5, 0.2], force_at=[0])
+    n = b.n_states
+    for pole, expect in ((-3.0, NI_OK), (+3.0, ("not_ni",))):
+        A = np.zeros((n + 1, n + 1))
+        A[:n, :n] = b.A
+        A[n, n] = pole
+        B = np.vstack([b.B, np.zeros((1, 1))])  # uncontrollable extra state
+        C = np.hstack([b.C, np.ones((1, 1))])
+        r = certify(P(StateSpace(A, B, C, b.D)))
+        assert r.verdict in expect, r.summary
+        assert not r.check("minimal").passed
+
+
+def test_sign_flipped_mems_is_not_explained_by_precision(mems_plant):
+    """-G of the MEMS plant is far from NI: the precision box must not rescue it."""
+    ss = mems_plant.ss
+    flipped = dataclasses.replace(mems_plant, ss=StateSpace(ss.A, ss.B, -ss.C, ss.D))
+    r = certify(flipped)
+    assert r.verdict == "not_ni"
+    assert r.nearby is None
+    assert not r.check("NI plant within the precision box").passed
+
+
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_double_pole_at_origin_sign(sign):
+    """G = sign / s^2: j(G - G*) = 0 on the whole axis, only lim s^2 G(s) = sign shows NI-ness."""
+    A = np.array([[0.0, 1.0], [0.0, 0.0]])
+    ss = StateSpace(A, np.array([[0.0], [1.0]]), sign * np.array([[1.0, 0.0]]), np.zeros((1, 1)))
+    r = certify(P(ss))
+    assert r.verdict == ("ni" if sign > 0 else "not_ni"), r.summary
+    assert r.check("origin: lim s^2 G(s) >= 0").passed == (sign > 0)

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from higs_cli.controller import Controller
 from higs_cli.plant import StateSpace
@@ -154,7 +156,6 @@ def test_double_zero_of_e_is_not_zeno():
     """e = 0.5 (1 - cos W t) touches zero with zero slope every period (a grazing zero crossing)."""
     W = 2 * np.pi * 50
     A = np.array([[0.0, W, 0.0], [-W, 0.0, 0.0], [0.0, 0.0, 0.0]])
-    ss = StateSpace(A, np.zeros((3, 1)), np.array([[-1.0, 0.0, 1.0]]) * 0.5, np.zeros((1, 1)))
     # x1 = sin, x2 = cos: e = 0.5 (x3 - x2) with x0 = (0, 1, 1)
     ss = StateSpace(A, np.zeros((3, 1)), np.array([[0.0, -0.5, 0.5]]), np.zeros((1, 1)))
     k, om = 1.0, 5 * W
@@ -211,12 +212,12 @@ def test_dissipation_slack_only_at_switches():
     check_modes(ss, ctrl, tr)
 
 
-from hypothesis import given, settings, strategies as st  # noqa: E402
-
 
 @settings(max_examples=12, deadline=None)
-@given(f=st.tuples(st.floats(5, 50), st.floats(5, 50)), zeta=st.tuples(st.floats(0.002, 0.1), st.floats(0.002, 0.1)),
-       phi=st.lists(st.floats(-1, 1), min_size=4, max_size=4), kf=st.tuples(st.floats(0.05, 0.95), st.floats(0.05, 0.95)),
+@given(f=st.tuples(st.floats(5, 50), st.floats(5, 50)),
+       zeta=st.tuples(st.floats(0.002, 0.1), st.floats(0.002, 0.1)),
+       phi=st.lists(st.floats(-1, 1), min_size=4, max_size=4),
+       kf=st.tuples(st.floats(0.05, 0.95), st.floats(0.05, 0.95)),
        rw=st.tuples(st.floats(0.05, 20), st.floats(0.05, 20)), seed=st.integers(0, 1000))
 def test_random_multi_higs_loops_keep_every_invariant(f, zeta, phi, kf, rw, seed):
     P = np.array(phi).reshape(2, 2) + np.eye(2) * 1.5        # well conditioned mode shapes

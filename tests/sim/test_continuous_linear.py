@@ -126,3 +126,35 @@ def test_feedthrough_closed_loop_rejected():
     # open loop with feedthrough is fine: y = C x + D w
     tr = simulate_continuous(ss, None, Scenario(kind="step", duration_s=1.0, amplitude=1.0), output_dt=0.01)
     np.testing.assert_allclose(tr.y[:, 0], 1 - np.exp(-tr.t) + 0.1, rtol=1e-10)
+
+
+def test_file_input_matches_lsim(mems_plant):
+    """File inputs are piecewise linear (np.interp): exact exosystem, lsim with interp=True is exact too."""
+    ss = mems_plant.ss
+    ft = np.linspace(0.0, 0.003, 31)
+    fw = np.column_stack([0.1 * np.sin(2 * np.pi * 1000 * ft), 0.05 * np.cos(2 * np.pi * 700 * ft)])
+    sc = Scenario(kind="file", duration_s=0.003, file_t=ft, file_w=fw)
+    tr = simulate_continuous(ss, None, sc, output_dt=1e-5)
+    np.testing.assert_allclose(tr.w, sc.input_at(tr.t, 2), atol=1e-15)
+    _, y, _ = signal.lsim((ss.A, ss.B, ss.C, ss.D), tr.w, tr.t)
+    assert np.max(np.abs(tr.y - y)) <= 1e-9 * np.max(np.abs(y))
+
+
+def test_result_does_not_depend_on_the_guard_step(mems_plant, paper_controller):
+    """Exact arcs: a 3x finer guard-sampling step changes nothing but round-off."""
+    sc = Scenario(kind="pulse", duration_s=0.03, frequency_hz=50.0, start_s=0.001)
+    a = simulate_continuous(mems_plant.ss, paper_controller, sc, output_dt=1e-5)
+    b = simulate_continuous(mems_plant.ss, paper_controller, sc, output_dt=1e-5, max_step=1e-5 / 7)
+    assert a.events == b.events and a.events > 20
+    assert np.max(np.abs(a.y - b.y)) <= 1e-9 * np.max(np.abs(a.y))
+    np.testing.assert_array_equal(a.mode, b.mode)
+
+
+def test_unstable_loop_is_cut_without_nan():
+    """k G(0) = 2 > 1: the gain-mode loop is unstable; the run stops, flagged, with no NaN."""
+    ss = StateSpace(np.array([[-1.0]]), np.array([[1.0]]), np.array([[1.0]]), np.zeros((1, 1)))
+    tr = simulate_continuous(ss, Controller("higs", (2.0,), (50.0,)),
+                             Scenario(kind="step", duration_s=60.0, amplitude=1.0), output_dt=0.01)
+    assert tr.diverged and tr.t[-1] < 60.0 and tr.t.size > 100
+    assert np.all(np.isfinite(tr.y)) and np.all(np.isfinite(tr.x_h))
+    assert tr.y[-1, 0] > 1e8
