@@ -13,17 +13,38 @@ error row when the deadline passes (that thread runs on in the worker until its 
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing as mp
+import os
 import time
 import uuid
 from collections import deque
 from multiprocessing.connection import wait
-from typing import Any, Callable, Iterable
+from typing import Any, Callable, Iterable, Iterator
 
 from .batch_run import Task, error_record, run_plant
 
 OnResult = Callable[[dict[str, Any]], None]
 PRELOAD = ["higs_cli.batch_preload"]
+
+
+# Workers run single-threaded BLAS/OpenMP (unless the user set these): parallelism comes from
+# --jobs, and threaded BLAS on top of it oversubscribes the cores (measured: 44-state certify
+# 2.0 s with 1 thread vs 5.8 s with 2 on a loaded 2-core machine).
+THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+@contextlib.contextmanager
+def _single_threaded_children() -> Iterator[None]:
+    """Processes started inside (and the forkserver, if started here) inherit 1-thread BLAS."""
+    added = [v for v in THREAD_VARS if v not in os.environ]
+    for v in added:
+        os.environ[v] = "1"
+    try:
+        yield
+    finally:
+        for v in added:
+            os.environ.pop(v, None)
 
 
 def _context() -> Any:
@@ -57,7 +78,8 @@ class _Slot:
     def __init__(self, ctx: Any):
         parent, child = ctx.Pipe(duplex=True)
         self.proc = ctx.Process(target=_worker_main, args=(child,), daemon=True, name="higs-batch-worker")
-        self.proc.start()
+        with _single_threaded_children():
+            self.proc.start()
         child.close()
         self.conn = parent
         self.task: Task | None = None

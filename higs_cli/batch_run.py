@@ -166,5 +166,5 @@ def _failure_message(step: str, numbers: dict, expected: str | None) -> str:
     if step == "certify" and verdict is not None:
         if expected is not None:
             return f"verdict {verdict}, expected {expected}"
-        return f"verdict {verdict} (not NI; add expect: {{verdict: {verdict}}} if intended)"
+        return f"verdict {verdict} (not certified NI; add expect: {{verdict: {verdict}}} if intended)"
     return f"{step} check failed"

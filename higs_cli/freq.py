@@ -41,17 +41,25 @@ class PeakRow:
 
 @dataclass(frozen=True)
 class EigenlociCheck:
-    """Distance of the eigenvalue loci of ``G(jw) D(jw)`` from the critical point 1."""
+    """Distance of the eigenvalue loci of ``G(jw) D(jw)`` from the critical point 1.
+
+    ``net_turns`` is the phase change of ``det(I - G D)`` over the grid in turns (generalized
+    Nyquist, positive frequencies): about 0 when the quasi-linear loop does not encircle 1. It is
+    trustworthy when ``max_phase_step_deg`` (largest change between grid points) is small.
+    """
 
     min_distance: float
     at_hz: float
     eigenvalue: complex
     clearance: float
+    net_turns: float
+    max_phase_step_deg: float
     passed: bool
 
     def to_dict(self) -> dict[str, Any]:
         return {"name": "eigenloci_clear_of_1", "min_distance": self.min_distance, "at_hz": self.at_hz,
-                "eigenvalue": self.eigenvalue, "clearance": self.clearance, "passed": self.passed}
+                "eigenvalue": self.eigenvalue, "clearance": self.clearance, "net_turns": self.net_turns,
+                "max_phase_step_deg": self.max_phase_step_deg, "passed": self.passed}
 
 
 @dataclass(frozen=True)
@@ -187,8 +195,15 @@ def peak_table(omega: np.ndarray, G: np.ndarray, T: np.ndarray, names: tuple[str
 
 def eigenloci_check(omega: np.ndarray, G: np.ndarray, Dh: np.ndarray, clearance: float = 0.1,
                     evaluate: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]] | None = None) -> EigenlociCheck:
-    """``min over w of min_i |1 - lambda_i(G D)|`` (refined near the grid minimum if possible)."""
+    """``min over w of min_i |1 - lambda_i(G D)|`` (refined near the grid minimum if possible).
+
+    Passes when that distance exceeds ``clearance`` and ``det(I - G D)`` makes no net half turn
+    (``round(2 * net_turns) == 0``; doubled for negative frequencies this is the Nyquist count).
+    """
     lam = np.linalg.eigvals(G @ Dh)
+    phase = np.unwrap(np.angle(np.linalg.det(np.eye(G.shape[-1])[None] - G @ Dh)))
+    turns = float((phase[-1] - phase[0]) / (2 * np.pi))
+    step = float(np.degrees(np.abs(np.diff(phase)).max())) if phase.size > 1 else 0.0
     dist = np.abs(1 - lam)
     j = int(np.argmin(dist.min(axis=1)))
     wj, dj = float(omega[j]), float(dist[j].min())
@@ -207,7 +222,8 @@ def eigenloci_check(omega: np.ndarray, G: np.ndarray, Dh: np.ndarray, clearance:
             g, dd = evaluate(np.array([wj]))
             lw = np.linalg.eigvals(g[0] @ dd[0])
             ev = complex(lw[np.argmin(np.abs(1 - lw))])
-    return EigenlociCheck(dj, wj / (2 * np.pi), ev, clearance, bool(dj > clearance))
+    return EigenlociCheck(dj, wj / (2 * np.pi), ev, clearance, turns, step,
+                          bool(dj > clearance and round(2 * turns) == 0))
 
 
 def plant_response(plant: Plant, points: int = 1500) -> list[tuple[str, np.ndarray, np.ndarray]]:

@@ -20,8 +20,8 @@ K_h: largest diagonal gains with K_h^-1 - sym G(0) >= MARGIN I and a DC-gain inc
 1/(1 - lambda_max(K^1/2 G0 K^1/2)) <= X (convex SDP, Clarabel, checked independently after the
 solve). Without --objective/--gain-fraction the gains are equal (max-min direction) and their
 scaling is swept jointly with omega_h. omega_h: simulated sweep (the plant's sample rate and
-delay, the batch kernel) on a log grid around each channel's first resonance, refined around the
-best point; FRD-only plants get omega_h from the describing-function closed loop.
+delay, the batch kernel) on a log grid around k_h times each channel's first resonance, refined
+around the best point; FRD-only plants get omega_h from the describing-function closed loop.
 
 Exit codes: 0 design written (also for ni_within_precision and --force, with the label);
 1 refused (not_ni without --force), infeasible LMI request, G(0) not PSD, or no acceptable
@@ -80,7 +80,7 @@ def register(app: typer.Typer) -> None:
         min_gain: Optional[float] = typer.Option(None, "--min-gain", help="Lower bound on every loop gain (can make a margin infeasible)."),
         grid: Optional[str] = typer.Option(None, "--grid", help="omega_h grid, rad/s: LO:HI:N (log) or v1,v2,...; ';' between channels."),
         grid_points: int = typer.Option(13, "--grid-points", help="Points per channel of the default grid."),
-        grid_span: str = typer.Option("0.1,2", "--grid-span", help="Default grid from LOW to HIGH times each channel's first resonance."),
+        grid_span: str = typer.Option("0.05,2", "--grid-span", help="Default grid from LOW to HIGH times k_h x each channel's first resonance."),
         omega_h: Optional[str] = typer.Option(None, "--omega-h", help="Fix omega_h (comma list, rad/s): no sweep."),
         scenario: str = typer.Option("pulse", "--scenario", help="pulse (input-disturbance pulse train, the paper's experiment) or step."),
         duration: Optional[float] = typer.Option(None, "--duration", help="Scenario length, s [default: two pulse periods; step 0.2 s]."),

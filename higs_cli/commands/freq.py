@@ -13,11 +13,13 @@ HELP = """Frequency response of PLANT in open loop and in positive feedback with
 The HIGS is replaced by its describing function D(jw) (first harmonic), so the closed loop is
 (I - G D)^-1 G per frequency, from the model and/or the measured FRD data (FRD-only plants work).
 Prints the resonance peak of each channel, open vs closed loop and its reduction, and checks that
-the eigenvalue loci of G(jw)D(jw) stay clear of 1 (min |1 - lambda| > --clearance). --sampled uses
+the eigenvalue loci of G(jw)D(jw) stay clear of 1 (min |1 - lambda| > --clearance, and
+det(I - G D) makes no net turn over the grid). --sampled uses
 the sampled HIGS at the implementation's sample rate followed by a zero-order hold and the
 implementation's delay. A describing-function argument, not a stability proof.
 
-Exit codes: 0 done, eigenloci clear of 1; 1 an eigenlocus comes within --clearance of 1;
+Exit codes: 0 done, eigenloci clear of 1; 1 an eigenlocus comes within --clearance of 1 or
+encircles it;
 2 bad input (one line names the file, the field and what was expected)."""
 
 _CTX = {"allow_extra_args": True, "ignore_unknown_options": True}
@@ -93,5 +95,6 @@ def _render(result) -> None:
         e = r.eigenloci
         mark = "[green]clear[/]" if e.passed else "[red]NOT clear[/]"
         con.print(f"eigenloci ({r.source}): min |1 - lambda| = {e.min_distance:.4f} at {e.at_hz:.1f} Hz: "
-                  f"{mark} of 1 (clearance {e.clearance:g})")
+                  f"{mark} of 1 (clearance {e.clearance:g}); det(I - G D) net turns {e.net_turns:+.3f} "
+                  f"(largest step {e.max_phase_step_deg:.1f} deg)")
     con.print(f"[dim]{result.note}[/]")

@@ -251,7 +251,9 @@ def _time_domain_sweep(plant: Plant, ctype: str, lmi: LmiResult, G0: np.ndarray,
             raise InputError("command line", "--grid", f"expected one grid for all channels or {c}, got {len(g)}")
         grid = g
     else:
-        grid = default_grid(ref, options.grid_points, options.grid_span)
+        # omega_h enters the HIGS only through omega_h / (k_h omega) (switching angle
+        # gamma = 2 atan(k_h omega / omega_h)), so the grid centres on k_h * first resonance
+        grid = default_grid(np.asarray(lmi.k_h, float) * ref, options.grid_points, options.grid_span)
     if options.gains_fixed:
         fractions: tuple[float, ...] = (1.0,)
         fixed = np.asarray(lmi.k_h, float)
@@ -274,6 +276,7 @@ def _time_domain_sweep(plant: Plant, ctype: str, lmi: LmiResult, G0: np.ndarray,
             return batch_sweep(ss, ctype, K, W, scen, implementation)
     ol = open_loop_metrics(plant, scen, implementation)
     context = {"scenario": scenario.to_dict(), "first_resonance_rad_s": list(ref),
+               "grid_center_rad_s": list(np.asarray(lmi.k_h, float) * ref),
                "implementation": {"sample_rate_hz": implementation.sample_rate_hz,
                                   "delay_samples": implementation.delay_samples}}
     return run_sweep(ctrl_type=ctype, gains_for=gains_for, grid=grid, fractions=fractions, metric=options.metric,

@@ -25,8 +25,8 @@ class DesignOptions:
     ``objective`` / ``gain_fraction`` left at None means: K_h along the max-min direction
     (equal gains) and its scaling swept jointly with omega_h over ``gain_fractions``. Giving
     either fixes K_h, and only omega_h is swept. ``grid`` (one tuple of omega_h values per
-    channel, or a single tuple for all) replaces the default grid around each channel's first
-    resonance. ``omega_h`` fixes omega_h (no sweep).
+    channel, or a single tuple for all) replaces the default grid around k_h times each channel's
+    first resonance. ``omega_h`` fixes omega_h (no sweep).
     """
 
     ctrl_type: str | None = None

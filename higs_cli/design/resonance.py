@@ -7,9 +7,9 @@ import numpy as np
 from ..lti import freqresp
 from ..plant import FrequencyData, StateSpace
 
-# Default grid: omega_h from 1/10 to 2 times the channel's first resonance (rad/s). The paper's
-# hand-tuned omega_h is 1/2 of it (THEORY.md section 7).
-GRID_SPAN = (0.1, 2.0)
+# Default grid: omega_h from 0.05 to 2 times k_h * (the channel's first resonance, rad/s); the
+# paper's hand-tuned MEMS design sits at 0.86 of it (omega_h = half the resonance, k_h ~ 0.58).
+GRID_SPAN = (0.05, 2.0)
 GRID_POINTS = 13
 
 
@@ -58,8 +58,9 @@ def first_resonance_frd(frd: FrequencyData) -> np.ndarray:
     return out
 
 
-def default_grid(omega_ref: np.ndarray, points: int = GRID_POINTS,
+def default_grid(center: np.ndarray, points: int = GRID_POINTS,
                  span: tuple[float, float] = GRID_SPAN) -> list[np.ndarray]:
-    """Log-spaced omega_h values per channel around ``omega_ref``."""
+    """Log-spaced omega_h values per channel from ``span[0]`` to ``span[1]`` times ``center``
+    (``k_h`` times the first resonance: omega_h acts through omega_h / (k_h omega))."""
     rel = np.geomspace(span[0], span[1], points)
-    return [float(w) * rel for w in np.atleast_1d(omega_ref)]
+    return [float(w) * rel for w in np.atleast_1d(center)]

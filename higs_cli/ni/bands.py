@@ -140,7 +140,13 @@ def _refine_root(ev: Evaluator, a: float, b: float) -> float:
     from scipy.optimize import brentq
 
     ua, ub = np.log(a), np.log(b)
-    f = lambda u: ev.lam_min(float(np.exp(u)))  # noqa: E731
+
+    def f(u: float) -> float:
+        v = ev.lam_min(float(np.exp(u)))
+        if not np.isfinite(v):  # exactly on a lossless pole: step off it
+            v = ev.lam_min(float(np.exp(u)) * (1 + 1e-9))
+        return v if np.isfinite(v) else 0.0
+
     fa, fb = f(ua), f(ub)
     if fa == 0.0:
         return float(np.exp(ua))

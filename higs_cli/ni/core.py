@@ -183,7 +183,8 @@ def certify(plant: Plant) -> CertifyResult:
         return CertifyResult(plant.name, plant.shape, verdict, summary, checks, frd_bands, G0, None,
                              frd=frd_info, notes=tuple(notes),
                              timings_s={"total": time.perf_counter() - t_all}, source_file=plant.source_file,
-                             headline=summary.split(" (")[0] + " (measured band only).")
+                             headline=("NI over the measured band only; nothing is claimed outside it." if ok else
+                                       "Not NI: the measured data violate NI inside the measured band."))
     ss = plant.ss
     core = certify_ss(ss)
     st: Structure = core["structure"]

@@ -32,8 +32,12 @@ LYAP_MAX = 1e-6
 def _solve(prob) -> str:
     import cvxpy as cp
 
+    import warnings
+
     try:
-        prob.solve(solver=cp.CLARABEL, tol_feas=1e-9, tol_gap_abs=1e-9, tol_gap_rel=1e-9)
+        with warnings.catch_warnings():  # "may be inaccurate": the status is reported, Y is checked anyway
+            warnings.simplefilter("ignore", UserWarning)
+            prob.solve(solver=cp.CLARABEL, tol_feas=1e-9, tol_gap_abs=1e-9, tol_gap_rel=1e-9)
     except cp.error.SolverError as exc:
         return f"solver error: {exc}"
     return str(prob.status)

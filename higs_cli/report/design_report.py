@@ -45,6 +45,9 @@ def sweep_figure(result: Any, names: tuple[str, ...]):
         ref = sw.context.get("first_resonance_rad_s")
         if ref:
             ax.axvline(ref[i], color="tab:orange", ls=":", lw=1, label="first resonance")
+        cen = sw.context.get("grid_center_rad_s")
+        if cen:
+            ax.axvline(cen[i], color="tab:purple", ls="--", lw=0.8, label="k_h x first resonance")
         ax.set_xscale("log")
         from matplotlib.ticker import NullFormatter
 
@@ -125,8 +128,9 @@ def narrative(plant: Any, result: Any, comparison: Any | None) -> list[tuple[str
         ol = max(np.asarray(sw.open_loop["settling_time_s"], float))
         txt = (f"omega_h by a simulated sweep: {sw.n_runs} runs of the sampled loop at "
                f"{imp.get('sample_rate_hz', 0):g} Hz (delay {imp.get('delay_samples', 0)} samples) on the "
-               f"{sw.context.get('scenario', {}).get('kind')} scenario, grid ({sw.layout}) log-spaced around each "
-               f"channel's first resonance ({', '.join(f'{r:.5g}' for r in ref)} rad/s), gain scaling "
+               f"{sw.context.get('scenario', {}).get('kind')} scenario, grid ({sw.layout}) log-spaced around "
+               f"k_h times each channel's first resonance ({', '.join(f'{r:.5g}' for r in ref)} rad/s; omega_h "
+               f"acts through omega_h / (k_h omega)), gain scaling "
                f"{'fixed' if len(sw.gain_fractions) == 1 else 'swept jointly over ' + ', '.join(f'{f:g}' for f in sw.gain_fractions)}, "
                f"then refined around the best point. Rejected: "
                f"{', '.join(f'{n} {r}' for r, n in rej.items()) or 'none'}. Metric {sw.metric}: the chosen "

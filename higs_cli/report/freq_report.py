@@ -166,7 +166,8 @@ def peak_lines(result: Any) -> list[str]:
         verdict = "clear" if e.passed else "NOT clear"
         lines.append(f"- Eigenloci ({r.source}): min |1 - lambda| = {e.min_distance:.4f} at {e.at_hz:.1f} Hz "
                      f"(lambda = {e.eigenvalue.real:.4f}{e.eigenvalue.imag:+.4f}j): {verdict} of 1 "
-                     f"(clearance {e.clearance:g}).")
+                     f"(clearance {e.clearance:g}); det(I - G D) net turns over the grid {e.net_turns:+.3f} "
+                     f"(largest step {e.max_phase_step_deg:.1f} deg).")
     return lines
 
 

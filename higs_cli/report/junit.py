@@ -17,12 +17,20 @@ could not be loaded gets one error testcase per requested step).
 from __future__ import annotations
 
 import json
+import re
 import socket
 import time
 import xml.etree.ElementTree as ET
 from typing import Any
 
 _STATUS_TAG = {"failed": "failure", "error": "error", "skipped": "skipped"}
+# characters XML 1.0 cannot carry at all (even escaped): control characters, surrogates, U+FFFE/F
+_NOT_XML = re.compile(r"[^\u0009\u000a\u000d\u0020-\ud7ff\ue000-\ufffd\U00010000-\U0010ffff]")
+
+
+def _x(text: Any) -> str:
+    """Text safe for an XML attribute or element (invalid characters become U+FFFD)."""
+    return _NOT_XML.sub("\ufffd", str(text))
 
 
 def _cases(rec: dict[str, Any], steps: tuple[str, ...]) -> list[dict[str, Any]]:
@@ -58,14 +66,14 @@ def junit_xml(result: Any, *, suite_name: str = "higs batch") -> str:
         "timestamp": time.strftime("%Y-%m-%dT%H:%M:%S", time.gmtime()),
         "hostname": socket.gethostname()})
     for c in cases:
-        tc = ET.SubElement(suite, "testcase", {"classname": c["classname"], "name": c["name"],
+        tc = ET.SubElement(suite, "testcase", {"classname": _x(c["classname"]), "name": _x(c["name"]),
                                                "time": f"{c['time']:.3f}"})
         if c["tag"] == "skipped":
-            ET.SubElement(tc, "skipped", {"message": c["message"]})
+            ET.SubElement(tc, "skipped", {"message": _x(c["message"])})
         elif c["tag"] is not None:
             kind = "VerdictMismatch" if c["tag"] == "failure" else "BatchError"
-            el = ET.SubElement(tc, c["tag"], {"message": c["message"][:500], "type": kind})
-            el.text = c.get("traceback") or c["message"]
+            el = ET.SubElement(tc, c["tag"], {"message": _x(c["message"][:500]), "type": kind})
+            el.text = _x(c.get("traceback") or c["message"])
         if c["numbers"]:
             ET.SubElement(tc, "system-out").text = json.dumps(to_jsonable(c["numbers"]), sort_keys=True)
     ET.indent(root)

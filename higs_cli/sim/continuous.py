@@ -32,11 +32,13 @@ from ..errors import InputError, NegativeResult
 from ..plant import StateSpace
 from .continuous_guards import advance_taylor, candidates, first_root, make_guards, settle
 from .continuous_model import N_CHUNK, N_FINE, LoopModel, ModeData
-from .continuous_storage import closed_loop_storage, higs_dissipation  # noqa: F401  (public API)
+from .continuous_storage import (closed_loop_storage, dissipation_max_violation,  # noqa: F401  (public API)
+                                 higs_dissipation, storage_max_increase)
 from .scenarios import Scenario
 from .trajectory import MODE_GAIN, MODE_INTEGRATOR, Trajectory
 
-__all__ = ["simulate_continuous", "default_output_dt", "closed_loop_storage", "higs_dissipation"]
+__all__ = ["simulate_continuous", "default_output_dt", "closed_loop_storage", "higs_dissipation",
+           "dissipation_max_violation", "storage_max_increase"]
 
 
 class _Run:
@@ -185,7 +187,7 @@ def default_output_dt(ss: StateSpace, controller: Controller | None, scenario: S
 
     Pass the same value to the open- and closed-loop runs to get identical grids.
     """
-    speed = LoopModel.build(ss, controller, scenario).spectral_speed()
+    speed = LoopModel.build(ss, controller, scenario).spectral_speed()[0]
     if not speed > 0:
         speed = 2 * np.pi * 100.0 / float(scenario.duration_s)
     return 2 * np.pi / (20 * speed)
@@ -233,7 +235,7 @@ def simulate_continuous(ss: StateSpace, controller: Controller | None, scenario:
     T = float(scenario.duration_s)
     if not T > 0:
         raise InputError("command line", "--duration", "a positive duration (s) expected")
-    speed = model.spectral_speed()
+    speed, mnorm = model.spectral_speed()
     if not speed > 0:
         speed = 2 * np.pi * 100.0 / T
     if output_dt is None:
@@ -243,6 +245,8 @@ def simulate_continuous(ss: StateSpace, controller: Controller | None, scenario:
     n_out = max(1, int(np.ceil(T / output_dt * (1 - 1e-12))))
     dt_out = T / n_out
     hs_max = 2 * np.pi / (32 * speed)
+    if mnorm > 0:   # a non-normal M: keep ||M|| hf <= 2 on the fine sub-steps (Taylor conditioning)
+        hs_max = min(hs_max, 2.0 * N_FINE / mnorm)
     if max_step is not None and max_step > 0:
         hs_max = min(hs_max, float(max_step))
     nsub = max(1, int(np.ceil(dt_out / hs_max * (1 - 1e-12))))

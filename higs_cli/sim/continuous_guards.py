@@ -49,7 +49,7 @@ def _tols(R: np.ndarray, v: np.ndarray, md: ModeData) -> np.ndarray:
 
     Norm-based per block (x, x_h, xi): round-off in one plant state spreads to the others along
     the arc, but the blocks have unrelated scales (HIGS gains, exosystem derivatives)."""
-    vmax = np.array([np.max(np.abs(v[b])) for b in md.blocks])
+    vmax = np.maximum.reduceat(np.abs(v), md.block_starts)
     return REL_TOL * ((np.abs(R) @ md.bmat) @ vmax) + 1e-300
 
 
@@ -67,7 +67,7 @@ def look_ahead_sign(md: ModeData, v: np.ndarray, j: int, hf: float) -> float:
     still at round-off level there (a double zero), the first significant Taylor term decides.
     """
     la = 10 * LOOK_AHEAD * hf
-    K = taylor(md.M, v, hf)
+    K = taylor(md.M, v, hf, md.norm1)
     c = K @ md.E[j]                      # Taylor coefficients of e_j
     val = float(np.polynomial.polynomial.polyval(la, c))
     if abs(val) > 1e2 * _tol(md.E[j], v, md):
@@ -209,7 +209,7 @@ def first_root(md: ModeData, gd: Guards, v_a: np.ndarray, a: float, b: float) ->
     L = b - a
     if L <= 0:
         return None
-    K = taylor(md.M, v_a, L)
+    K = taylor(md.M, v_a, L, md.norm1)
     P = K @ gd.rows.T                      # (nt, ng) polynomial coefficients of each guard
     taus = np.linspace(0.0, L, 65)
     vals = powers(taus, K.shape[0]) @ P    # (65, ng)
@@ -250,5 +250,5 @@ def advance_taylor(md: ModeData, v: np.ndarray, tau: float) -> np.ndarray:
     """``exp(M tau) v`` for a short tau (Taylor series to round-off)."""
     if tau <= 0:
         return v.copy()
-    K = taylor(md.M, v, tau)
+    K = taylor(md.M, v, tau, md.norm1)
     return powers(tau, K.shape[0])[0] @ K

@@ -146,6 +146,8 @@ class ModeData:
     PC: np.ndarray | None = None     # (N_CHUNK, nv, nv) powers of expm(M hs)
     blocks: tuple[slice, ...] = ()   # x, x_h, xi parts of v (for round-off tolerances)
     bmat: np.ndarray | None = None   # (nv, n_blocks) block indicator
+    block_starts: np.ndarray | None = None
+    norm1: float = 0.0               # ||M||_1, bounds the Taylor truncation
 
 
 @dataclass
@@ -229,19 +231,39 @@ class LoopModel:
         bmat = np.zeros((nv, len(blocks)))
         for i, b in enumerate(blocks):
             bmat[b, i] = 1.0
-        return ModeData(M=M, E=E, dE=dE, U=U, R=R, blocks=blocks, bmat=bmat)
+        return ModeData(M=M, E=E, dE=dE, U=U, R=R, blocks=blocks, bmat=bmat,
+                        block_starts=np.array([b.start for b in blocks]), norm1=float(np.linalg.norm(M, 1)))
 
-    def spectral_speed(self) -> float:
-        """Largest |eigenvalue| over all modes (plant + HIGS states) and the input frequency (rad/s)."""
+    def _probe_modes(self) -> list[tuple[int, ...]]:
+        """All mode tuples for up to 6 elements; else all-integrator, all-gain and single flips."""
         from itertools import product
 
+        nh = self.nh
+        if nh <= 6:
+            return [tuple(mm) for mm in product((MODE_INTEGRATOR, MODE_GAIN), repeat=nh)]
+        out = [(MODE_INTEGRATOR,) * nh, (MODE_GAIN,) * nh]
+        for j in range(nh):
+            for base in (MODE_INTEGRATOR, MODE_GAIN):
+                mm = [base] * nh
+                mm[j] = MODE_GAIN if base == MODE_INTEGRATOR else MODE_INTEGRATOR
+                out.append(tuple(mm))
+        return out
+
+    def spectral_speed(self) -> tuple[float, float]:
+        """(largest |eigenvalue|, largest ||M||_1) over the modes, with the input frequency (rad/s).
+
+        The eigenvalues set the guard-sampling step; the norm bounds it too, so that the Taylor
+        series of the exact arc stays well conditioned on a fine sub-step.
+        """
         sp = float(np.max(np.abs(np.linalg.eigvals(self.ss.A)), initial=0.0)) if self.n else 0.0
-        for modes in product((MODE_INTEGRATOR, MODE_GAIN), repeat=self.nh):
-            M = self.mode(tuple(modes)).M[:self.n + self.nh, :self.n + self.nh]
-            sp = max(sp, float(np.max(np.abs(np.linalg.eigvals(M)), initial=0.0)))
+        nrm = 0.0
+        nz = self.n + self.nh
+        for modes in self._probe_modes():
+            md = self.mode(modes)
+            sp = max(sp, float(np.max(np.abs(np.linalg.eigvals(md.M[:nz, :nz])), initial=0.0)))
+            nrm = max(nrm, md.norm1)
         # omega_h itself is not a rate (omega_h / k_h is); the mode matrices carry its effect
-        sp = max(sp, self.exo.omega)
-        return sp
+        return max(sp, self.exo.omega), nrm
 
     def prepare(self, md: ModeData, hs: float) -> None:
         """Cache the fine and chunk propagators of one mode for step ``hs``."""
@@ -261,21 +283,23 @@ class LoopModel:
         md.PF, md.PC = PF, PC
 
 
-def taylor(M: np.ndarray, v: np.ndarray, tau_max: float) -> np.ndarray:
+def taylor(M: np.ndarray, v: np.ndarray, tau_max: float, norm1: float | None = None) -> np.ndarray:
     """Coefficients ``K[i] = M^i v / i!`` so that ``exp(M tau) v = sum_i K[i] tau^i`` (tau <= tau_max).
 
     Used only on sub-steps where ``||M|| tau_max`` is small, so the series converges to
-    round-off in a few terms: this is the exact arc formula the root finder works on.
+    round-off in a few terms: this is the exact arc formula the root finder works on. The number
+    of terms comes from the a-priori bound ``(||M|| tau)^i / i! <= 1e-18``.
     """
-    terms = [v]
-    term = v
-    nrm = float(np.max(np.abs(v))) + 1e-300
-    for i in range(1, 60):
-        term = (M @ term) / i
-        terms.append(term)
-        if i >= 3 and float(np.max(np.abs(term))) * tau_max ** i <= 1e-18 * nrm:
-            break
-    return np.array(terms)
+    x = (float(np.linalg.norm(M, 1)) if norm1 is None else norm1) * tau_max
+    nt, term = 1, 1.0
+    while nt < 60 and (nt < 4 or term > 1e-18):
+        term *= x / nt
+        nt += 1
+    K = np.empty((nt, v.size))
+    K[0] = v
+    for i in range(1, nt):
+        K[i] = (M @ K[i - 1]) / i
+    return K
 
 
 def powers(tau: np.ndarray | float, nt: int) -> np.ndarray:

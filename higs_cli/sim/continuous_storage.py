@@ -104,3 +104,15 @@ def dissipation_max_violation(t: np.ndarray, e: np.ndarray, x_h: np.ndarray, con
     scale = float(np.max(xh ** 2 / (2 * k[None, :xh.shape[1]]) if controller.type != "cascade_higs"
                          else xh ** 2, initial=0.0)) + 1e-300
     return float(max(0.0, np.max(d, initial=0.0)) / scale)
+
+
+def storage_max_increase(ss: StateSpace, controller: Controller, Y: np.ndarray, x: np.ndarray,
+                         x_h: np.ndarray) -> float:
+    """Largest sample-to-sample increase of W, relative to W at the first sample (theorem: <= 0).
+
+    Meaningful for runs without external input (``initial``); round-off gives ~1e-13.
+    """
+    W = closed_loop_storage(ss, controller, Y, x, x_h)
+    if W.size < 2:
+        return 0.0
+    return float(max(0.0, np.max(np.diff(W))) / (abs(W[0]) + 1e-300))

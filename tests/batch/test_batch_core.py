@@ -9,6 +9,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from higs_cli.batch import (HOOK_ENV, BatchOptions, NoPlants, ResultsLog, discover, file_hash,
                             read_results, reusable, run_batch)
@@ -218,3 +220,30 @@ def test_junit_classifies_outcomes(lib_with_bad, tmp_path):
     suite = root.find("testsuite")
     assert suite.get("skipped") == "2" and suite.get("failures") == "1" and suite.get("errors") == "5"
     assert ET.tostring(root, encoding="unicode").count("<testcase") == 14
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.tuples(st.sampled_from(["ok", "failed", "error", "skipped"]), st.text(max_size=40)),
+                min_size=1, max_size=12))
+def test_junit_counts_and_any_message_text(outcomes):
+    """Counts in the XML equal the outcomes fed in; any message text (control characters,
+    surrogates, markup) still gives a parseable document."""
+    import xml.etree.ElementTree as ET
+
+    from higs_cli.batch import BatchResult
+    from higs_cli.report.junit import junit_xml
+
+    recs = [{"plant_file": f"p{i}.yaml", "name": f"<p{i}&>", "status": "pass",
+             "steps": {"certify": {"status": s, "message": m, "numbers": {"x": i}, "seconds": 0.5}}}
+            for i, (s, m) in enumerate(outcomes)]
+    xml = junit_xml(BatchResult(records=tuple(recs), steps=("certify",), seconds=1.0, resumed=0,
+                                executor="test"))
+    root = ET.fromstring(xml.encode("utf-8"))
+    suite = root.find("testsuite")
+    want = {tag: sum(s == st_ for s, _ in outcomes) for tag, st_ in
+            (("failures", "failed"), ("errors", "error"), ("skipped", "skipped"))}
+    assert {k: int(suite.get(k)) for k in want} == want
+    assert int(suite.get("tests")) == len(outcomes)
+    assert float(suite.get("time")) == pytest.approx(0.5 * len(outcomes), abs=1e-3 * len(outcomes))
+    names = [c.get("name") for c in suite.iter("testcase")]
+    assert names == [f"<p{i}&>.certify" for i in range(len(outcomes))]

@@ -186,3 +186,32 @@ def test_eigenloci_check_fails_near_the_dc_limit(tmp_path):
     assert np.abs(1 - lam).min() >= e.min_distance - 1e-12
     assert e.min_distance == pytest.approx(np.abs(1 - lam).min(), rel=1e-6)
     assert e.min_distance < 0.051
+
+
+@pytest.mark.parametrize("k", [0.5, 0.9, 1.5, 3.0])
+def test_net_turns_count_unstable_poles_of_a_gain_loop(k):
+    # omega_h huge: the DF is the gain k over the grid, and the generalized Nyquist count of
+    # det(I - G k) (doubled for negative frequencies) equals the unstable poles of A + B k C
+    ss = siso_mode()
+    plant = Plant(name="mode", ss=ss)
+    res = F.frequency_response(plant, Controller("higs", (k,), (1e12,)), points=2000)
+    e = res.responses[0].eigenloci
+    unstable = int(np.sum(np.linalg.eigvals(ss.A + ss.B * k @ ss.C).real > 0))
+    assert round(2 * abs(e.net_turns)) == unstable
+    assert e.passed == (unstable == 0 and e.min_distance > 0.1)
+
+
+def test_plant_with_model_and_frd_gives_both_responses(tmp_path):
+    ss = siso_mode()
+    f = np.logspace(1, 4, 3000)
+    write_frd_plant(tmp_path, ss, f)
+    wn = 2 * np.pi * 1000
+    (tmp_path / "both.yaml").write_text(
+        "name: both\nstate_space:\n"
+        f"  A: [[0, 1], [{-wn ** 2!r}, {-0.02 * wn!r}]]\n  B: [[0], [{wn ** 2!r}]]\n  C: [[1, 0]]\n"
+        "frd:\n  file: data.csv\n")
+    res = F.frequency_response(load_plant(tmp_path / "both.yaml"), Controller("higs", (0.5,), (3000.0,)))
+    assert [r.source for r in res.responses] == ["model", "frd"]
+    m, d = res.responses[0].peaks[0], res.responses[1].peaks[0]
+    assert d.reduction_db == pytest.approx(m.reduction_db, abs=0.05) and m.reduction_db > 5
+    assert res.responses[0].omega_rad_s[0] >= 2 * np.pi * 10 * (1 - 1e-12)  # model grid follows the data range

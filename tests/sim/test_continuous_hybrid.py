@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 from higs_cli.controller import Controller
 from higs_cli.plant import StateSpace
 from higs_cli.sim.continuous import closed_loop_storage, simulate_continuous
-from higs_cli.sim.continuous_storage import dissipation_max_violation, higs_dissipation
+from higs_cli.sim.continuous_storage import dissipation_max_violation, higs_dissipation, storage_max_increase
 from higs_cli.sim.scenarios import Scenario
 from higs_cli.sim.trajectory import MODE_GAIN
 
@@ -61,6 +61,7 @@ def test_siso_higs_storage_never_increases():
     ctrl = Controller("higs", (k,), (k * w / 2,))
     tr = simulate_continuous(ss, ctrl, Scenario(kind="initial", duration_s=0.5, x0=(1.0, 0.0)), output_dt=1e-4)
     check_invariants(ss, ctrl, Y, tr, np.array([k]))
+    assert storage_max_increase(ss, ctrl, Y, tr.x, tr.x_h) <= 1e-10
     assert tr.events > 10 and np.any(tr.mode == MODE_GAIN)
     # trapezoid supply: exact in gain mode, sign-exact in integrator mode; the O(dt^2) error of the
     # intervals holding a switch is ~(omega_h dt)^2 |e|^2 dt-scale, i.e. 1e-6..1e-5 of V here
@@ -169,9 +170,12 @@ def test_double_zero_of_e_is_not_zeno():
 
 
 def test_mems_pulse_is_not_zeno(mems_plant, paper_controller):
-    tr = simulate_continuous(mems_plant.ss, paper_controller, Scenario(kind="pulse", duration_s=0.06),
+    """The paper's 0.2 s pulse run. Regression: at t = 0.1 the state has decayed to ~1e-37 while the
+    pulse edge drives de/dt to 1e-3: e crosses zero 1e-33 s later, below the time resolution
+    (the look-ahead must treat e as zero there instead of switching back and forth)."""
+    tr = simulate_continuous(mems_plant.ss, paper_controller, Scenario(kind="pulse", duration_s=0.2),
                              output_dt=1 / 80000)
-    assert not tr.diverged and 10 < tr.events < 5000
+    assert not tr.diverged and tr.t.size == 16001 and 10 < tr.events < 10000
     k = np.asarray(paper_controller.k_h)
     assert np.all(tr.x_h * (k * tr.e - tr.x_h) >= -1e-12 * np.max((k * tr.e) ** 2))
 
