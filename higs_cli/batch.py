@@ -234,7 +234,13 @@ def run_batch(files: Sequence[str], opts: BatchOptions,
     if opts.scheduler is not None or (opts.jobs > 1 and not opts.in_process):
         # biggest files first: the slowest plants start early, so parallel runs end sooner
         todo.sort(key=lambda t: -_size(t.plant_path))
-    log = ResultsLog(opts.results_path, truncate=not opts.resume)
+    try:
+        log = ResultsLog(opts.results_path, truncate=not opts.resume)
+    except OSError as exc:
+        from .errors import InputError
+
+        raise InputError("command line", "--results", f"cannot write {opts.results_path}: "
+                         f"{exc.strerror or exc}") from None
 
     def finished(rec: dict[str, Any]) -> None:
         rec["resumed"] = False

@@ -21,9 +21,12 @@ from .resonance import default_grid, first_resonance, first_resonance_frd
 from .result import DesignResult, SweepOutcome
 from .sweep import Progress, run_sweep
 
-# Without a sample rate in the plant file the sweep still needs one: this many samples per
-# period of the fastest pole (an approximation of continuous time, reported as such).
-SAMPLES_PER_FASTEST_PERIOD = 200
+# Without a sample rate in the plant file the sweep still needs one (a stand-in for continuous
+# time, reported as such): this many samples per period of the fastest pole, and at least
+# SAMPLES_PER_RESONANCE per period of the first resonance, where the HIGS does its work (sampled
+# DF error ~ 2.3 / samples per period, THEORY.md 5). The plant itself is discretized exactly (ZOH).
+SAMPLES_PER_FASTEST_PERIOD = 20
+SAMPLES_PER_RESONANCE = 200
 
 
 def controller_type(plant: Plant, requested: str | None) -> str:
@@ -61,10 +64,12 @@ def sweep_implementation(plant: Plant, options: DesignOptions) -> tuple[Implemen
         return imp, []
     assert plant.ss is not None
     fastest = float(np.max(np.abs(np.linalg.eigvals(plant.ss.A)), initial=1.0))
-    fs = float(f"{SAMPLES_PER_FASTEST_PERIOD * fastest / (2 * math.pi):.3g}")
+    first = float(np.min(first_resonance(plant.ss)))
+    fs = float(f"{max(SAMPLES_PER_FASTEST_PERIOD * fastest, SAMPLES_PER_RESONANCE * first) / (2 * math.pi):.3g}")
     note = (f"the plant file sets no implementation.sample_rate_hz: the sweep ran at {fs:g} Hz "
-            f"({SAMPLES_PER_FASTEST_PERIOD} samples per period of the fastest pole) as a stand-in for "
-            "continuous time; set the device's rate for a design of the real controller")
+            f"(>= {SAMPLES_PER_FASTEST_PERIOD} samples per period of the fastest pole, >= {SAMPLES_PER_RESONANCE} "
+            "per period of the first resonance) as a stand-in for continuous time; set the device's rate "
+            "for a design of the real controller")
     return Implementation(sample_rate_hz=fs, delay_samples=imp.delay_samples, output_limit=imp.output_limit), [note]
 
 

@@ -40,7 +40,7 @@ class Structure:
     failed_causes: tuple[str, ...]
 
 
-def structural_checks(ss: StateSpace, T: np.ndarray, Tinv: np.ndarray) -> Structure:
+def structural_checks(ss: StateSpace, T: np.ndarray, Tinv: np.ndarray, blocks=()) -> Structure:
     """Square is checked by the caller. ``T`` are the well-conditioned coordinates (x = T z)."""
     A, B, C, D = ss.A, ss.B, ss.C, ss.D
     n = ss.n_states
@@ -139,18 +139,29 @@ def structural_checks(ss: StateSpace, T: np.ndarray, Tinv: np.ndarray) -> Struct
     if not stable:
         causes.append("unstable plant (a pole in the open right half-plane or a non-simple imaginary-axis pole)")
 
-    # --- minimality: PBH rank test at every pole, in the scaled modal coordinates
+    # --- minimality: PBH rank test at every pole, in modal coordinates balanced per mode
+    # (||B_k|| = ||C_k||, a scaling that the PBH ranks do not depend on), each pole's singular
+    # value relative to |lambda| + ||B|| (resp. ||C||), so low and small modes are not penalized
+    Bp, Cp = Bm.copy(), Cm.copy()
+    for blk in blocks:
+        idx = list(blk)
+        nb, nc = np.linalg.norm(Bp[idx]), np.linalg.norm(Cp[:, idx])
+        if nb > 0 and nc > 0:
+            r = np.sqrt(nc / nb)
+            Bp[idx] *= r
+            Cp[:, idx] /= r
     worst_c = worst_o = np.inf
     for lam in poles:
-        Mc = np.hstack([lam * np.eye(n) - Am, Bm])
-        Mo = np.vstack([lam * np.eye(n) - Am, Cm])
-        worst_c = min(worst_c, np.linalg.svd(Mc, compute_uv=False)[-1] / (nAm + np.linalg.norm(Bm, 2)))
-        worst_o = min(worst_o, np.linalg.svd(Mo, compute_uv=False)[-1] / (nAm + np.linalg.norm(Cm, 2)))
+        Mc = np.hstack([lam * np.eye(n) - Am, Bp])
+        Mo = np.vstack([lam * np.eye(n) - Am, Cp])
+        loc = abs(lam) + nAm * 1e-3
+        worst_c = min(worst_c, np.linalg.svd(Mc, compute_uv=False)[-1] / (loc + np.linalg.norm(Bp, 2)))
+        worst_o = min(worst_o, np.linalg.svd(Mo, compute_uv=False)[-1] / (loc + np.linalg.norm(Cp, 2)))
     pbh = float(min(worst_c, worst_o)) if n else 1.0
     tol_pbh = 1e3 * kappa * _EPS
     minimal = bool(pbh > tol_pbh)
     checks.append(Check("minimal", minimal, pbh,
-                        f"PBH rank test at each pole in scaled modal coordinates: min sigma_min([sI-A, B]) "
+                        f"PBH rank test at each pole in per-mode balanced modal coordinates: min sigma_min([sI-A, B]) "
                         f"= {worst_c:.3g}, [sI-A; C] = {worst_o:.3g} (relative; threshold {tol_pbh:.1g})"))
 
     # --- det A != 0

@@ -15,8 +15,10 @@ series of the exact arc. Mode decisions follow THEORY.md section 6 (split gain-m
 look-ahead sign at zero crossings, minimum dwell + projection + re-check after tangential exits).
 
 Output: states on a uniform grid of ``output_dt`` (default ``1/(20 f_fast)`` with ``f_fast`` the
-fastest mode frequency in Hz, rounded down so the grid ends at the duration), plus the number of
-mode switches (``Trajectory.events``). A diverging run is cut at the last good sample with
+fastest mode frequency in Hz, rounded down so the grid ends at the duration; use
+:func:`default_output_dt` or the implementation's sample period to put open and closed loop on one
+grid), plus the number of switching instants (``Trajectory.events``; simultaneous switches of
+several elements count once). Samples on an input edge take the value after the edge. A diverging run is cut at the last good sample with
 ``diverged=True`` (the caller raises); more than ``max_events`` switches, or a burst of switches
 with no time between them, raises :class:`NegativeResult` ("possible Zeno behaviour at t=...").
 """
@@ -84,7 +86,7 @@ class _Run:
     def scan(self, md: ModeData, gd, v: np.ndarray, a: float, b: float):
         """Scan [a, b] (relative to the arc start, length <= hs) from state v at a.
 
-        Returns (event or None, state at b)."""
+        Returns (event, state at the event) or (None, state at b)."""
         L = b - a
         if L <= 0:
             return None, v
@@ -110,8 +112,8 @@ class _Run:
             cand[min(int(np.searchsorted(pts, dw.min())) - 1, cand.size - 1)] = True
         for c in np.nonzero(cand)[0]:
             hit = first_root(md, gd, V[c], pts[c], pts[c + 1])
-            if hit is not None:
-                return hit, None
+            if hit is not None:   # the event state from the start of its fine sub-step (short Taylor)
+                return hit, advance_taylor(md, V[c], hit[0] - pts[c])
         return None, V[-1]
 
     def arc(self, md: ModeData, gd, t0: float, v: np.ndarray, gnext: int, b: float, modes: list[int],
@@ -124,7 +126,7 @@ class _Run:
         end1 = b if abs(self.gtime(gnext) - b) <= snap else min(self.gtime(gnext), b)
         hit, vb = self.scan(md, gd, v, 0.0, end1 - t0)
         if hit is not None:
-            return self._event(md, gd, t0, v, 0.0, hit, gnext, modes)
+            return self._event(t0, vb, hit, gnext, modes, gd)
         t, v = end1, vb
         # a grid point on an inner breakpoint belongs to the next segment (w is right-continuous)
         def inside(i: int) -> bool:
@@ -154,11 +156,11 @@ class _Run:
                 cand = np.zeros(0, int)
             for c in cand:
                 a = self.gtime(gnext - 1 + c) - t0
-                hit, _ = self.scan(md, gd, Vall[c], a, a + self.hs)
+                hit, ve = self.scan(md, gd, Vall[c], a, a + self.hs)
                 if hit is not None:
                     for i in range(1, c + 1):
                         self.record(gnext + i - 1, Vall[i], modes)
-                    return self._event(md, gd, t0, Vall[c], a, hit, gnext + c, modes)
+                    return self._event(t0, ve, hit, gnext + c, modes, gd)
             for i in range(1, nc + 1):
                 self.record(gnext + i - 1, Vall[i], modes)
             t, v = self.gtime(gnext + nc - 1), Vall[-1]
@@ -167,13 +169,12 @@ class _Run:
         if b > t:
             hit, vb = self.scan(md, gd, v, t - t0, b - t0)
             if hit is not None:
-                return self._event(md, gd, t0, v, t - t0, hit, gnext, modes)
+                return self._event(t0, vb, hit, gnext, modes, gd)
             t, v = b, vb
         return t, v, gnext, None
 
-    def _event(self, md, gd, t0, v_a, a, hit, gnext, modes):
+    def _event(self, t0, v, hit, gnext, modes, gd):
         tau, i = hit
-        v = advance_taylor(md, v_a, tau - a)
         t = t0 + tau
         while gnext <= self.n_grid and self.gtime(gnext) <= t:
             # an event exactly on a grid point: that sample is this state
@@ -228,7 +229,16 @@ def simulate_continuous(ss: StateSpace, controller: Controller | None, scenario:
     Returns
     -------
     Trajectory
-        ``engine="continuous"``, ``events`` = number of mode switches.
+        ``engine="continuous"``, ``events`` = number of switching instants; gain-mode samples have
+        ``x_h = k e`` exactly; cut short with ``diverged=True`` if the state exceeds 1e10 times its
+        expected scale (never NaN).
+
+    Raises
+    ------
+    InputError
+        ``state_space.D`` (closed loop with feedthrough), controller/plant size mismatch, bad x0.
+    NegativeResult
+        Possible Zeno behaviour (more than ``max_events`` switches, or 200 switches in no time).
     """
     model = LoopModel.build(ss, controller, scenario, source=source)
     n, nh, nv = model.n, model.nh, model.nv

@@ -201,13 +201,13 @@ def loop_n4m2(Ad, Bd, C, w, k_h, Tom, limit, x0, ybound, X, Y, U, XH, M):
         XH[k, 1] = h1
         M[k, 0] = m0
         M[k, 1] = m1
-        n0 = a00 * x_0 + a01 * x_1 + a02 * x_2 + a03 * x_3 + b00 * u0 + b01 * u1
-        n1 = a10 * x_0 + a11 * x_1 + a12 * x_2 + a13 * x_3 + b10 * u0 + b11 * u1
-        n2 = a20 * x_0 + a21 * x_1 + a22 * x_2 + a23 * x_3 + b20 * u0 + b21 * u1
-        n3 = a30 * x_0 + a31 * x_1 + a32 * x_2 + a33 * x_3 + b30 * u0 + b31 * u1
+        n0 = (a00 * x_0 + a01 * x_1) + (a02 * x_2 + a03 * x_3) + (b00 * u0 + b01 * u1)
+        n1 = (a10 * x_0 + a11 * x_1) + (a12 * x_2 + a13 * x_3) + (b10 * u0 + b11 * u1)
+        n2 = (a20 * x_0 + a21 * x_1) + (a22 * x_2 + a23 * x_3) + (b20 * u0 + b21 * u1)
+        n3 = (a30 * x_0 + a31 * x_1) + (a32 * x_2 + a33 * x_3) + (b30 * u0 + b31 * u1)
         x_0, x_1, x_2, x_3 = n0, n1, n2, n3
-        z0 = c00 * x_0 + c01 * x_1 + c02 * x_2 + c03 * x_3
-        z1 = c10 * x_0 + c11 * x_1 + c12 * x_2 + c13 * x_3
+        z0 = (c00 * x_0 + c01 * x_1) + (c02 * x_2 + c03 * x_3)
+        z1 = (c10 * x_0 + c11 * x_1) + (c12 * x_2 + c13 * x_3)
         if not (abs(z0) <= ybound and abs(z1) <= ybound):
             return k + 1, events, True
         h0, m0 = _proj(h0 + t0 * y0, k0 * z0)

@@ -27,6 +27,12 @@ def test_usage_errors_exit_2(tmp_path, small_lib):
     assert r.returncode == 2 and "unknown step 'desgin'" in r.stderr
     r = higs("batch", str(tmp_path / "*.yaml"))
     assert r.returncode == 2 and "matches no plant file" in r.stderr
+    r = higs("batch", str(small_lib), "--jobs", "0", "--timeout-per-plant", "5")
+    assert r.returncode == 2 and "needs worker processes" in r.stderr
+    blocker = tmp_path / "a-file"
+    blocker.write_text("")
+    r = higs("batch", str(small_lib), "--steps", "load", "--results", str(blocker / "r.jsonl"))
+    assert r.returncode == 2 and "--results: cannot write" in r.stderr and "Traceback" not in r.stderr
 
 
 def test_exit_codes_json_and_junit(tmp_path, lib_with_bad):

@@ -6,7 +6,7 @@ import dataclasses
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from higs_cli.errors import InputError
@@ -145,9 +145,25 @@ def test_random_broken_never_ni(seed, ports, modes, kind, undamped):
     elif kind == "velocity":
         ss = StateSpace(ss.A, ss.B, ss.C @ ss.A, ss.D)  # output s G(s) minus CB = 0: velocity
     else:
+        # flip the output of the mode with the largest own peak |phi|^2 / (zeta w^2). A small flipped
+        # mode can be outweighed by its neighbours (then the plant IS NI), so the oracle is an
+        # independent modal sum of j(G - G*) at that mode's frequency; lossless modes always show
+        # the wrong sign in their residue.
+        om = np.sqrt(-np.diag(ss.A, -1)[::2])
+        ze = -np.diag(ss.A)[1::2] / (2 * om)
+        phi = ss.C[:, ::2]
+        k = int(np.argmax(np.sum(phi ** 2, axis=0) / (np.maximum(ze, 1e-12) * om ** 2)))
         C = ss.C.copy()
-        C[:, -2] *= -1  # flip the highest mode's output
+        C[:, 2 * k] *= -1
         ss = StateSpace(ss.A, ss.B, C, ss.D)
+        if not undamped:
+            w = om[k]
+            sgn = np.ones(om.size)
+            sgn[k] = -1
+            G = sum(sgn[i] * np.outer(phi[:, i], phi[:, i]) / (om[i] ** 2 - w ** 2 + 2j * ze[i] * om[i] * w)
+                    for i in range(om.size))
+            lam = np.linalg.eigvalsh(1j * (G - G.conj().T))
+            assume(lam[0] < -1e-8 * np.abs(lam).max())
     r = certify(P(ss))
     assert r.verdict == "not_ni", r.summary
 

@@ -240,3 +240,28 @@ def test_random_multi_higs_loops_keep_every_invariant(f, zeta, phi, kf, rw, seed
     assert np.all(xh * (ke - xh) >= -1e-12 * np.max(ke ** 2))
     check_modes(ss, ctrl, tr)
     assert tr.events < 20 * 4 * 10 * max(f) / min(f) + 50   # a few switches per period, no Zeno
+
+
+def test_simultaneous_switches_in_two_channels_match_the_siso_loop():
+    """Two identical decoupled channels switch at the same instants: each must equal the SISO run."""
+    w = 2 * np.pi * 10
+    k = 0.6 * w * w
+    ss1, _ = modal([w], [0.01], [[1.0]])
+    ss2, _ = modal([w, w], [0.01, 0.01], np.eye(2))
+    t1 = simulate_continuous(ss1, Controller("higs", (k,), (k * w / 2,)),
+                             Scenario(kind="initial", duration_s=0.5, x0=(1.0, 0.0)), output_dt=1e-4)
+    t2 = simulate_continuous(ss2, Controller("multi_higs", (k, k), (k * w / 2,) * 2),
+                             Scenario(kind="initial", duration_s=0.5, x0=(1.0, 0.0, 1.0, 0.0)), output_dt=1e-4)
+    assert t2.events == t1.events > 5              # events count switching instants
+    for j in range(2):
+        np.testing.assert_allclose(t2.y[:, j], t1.y[:, 0], atol=1e-12)
+        np.testing.assert_array_equal(t2.mode[:, j], t1.mode[:, 0])
+
+
+def test_runaway_event_count_is_a_clear_negative_result():
+    from higs_cli.errors import NegativeResult
+
+    W = 2 * np.pi * 1000
+    with pytest.raises(NegativeResult, match=r"possible Zeno behaviour at t=0\.00[0-9]+ s: more than 20"):
+        simulate_continuous(oscillator(W, 0.0), Controller("higs", (0.8,), (0.8 * W,)),
+                            Scenario(kind="initial", duration_s=0.05, x0=(0.0, 1e-3, 0.0)), max_events=20)

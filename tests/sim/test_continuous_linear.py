@@ -158,3 +158,18 @@ def test_unstable_loop_is_cut_without_nan():
     assert tr.diverged and tr.t[-1] < 60.0 and tr.t.size > 100
     assert np.all(np.isfinite(tr.y)) and np.all(np.isfinite(tr.x_h))
     assert tr.y[-1, 0] > 1e8
+
+
+def test_badly_scaled_realization_gives_the_same_closed_loop(mems_plant, paper_controller):
+    """y, e, u are invariant under x = T z; a 1e4 diagonal scaling makes A strongly non-normal
+    (||A||_1 ~ 1.7e7 vs |eig| ~ 2.3e4), which the step bound on ||M|| hf must absorb."""
+    ss = mems_plant.ss
+    T = np.diag([100.0, 1.0, 0.01, 1.0])
+    Ti = np.linalg.inv(T)
+    s2 = StateSpace(Ti @ ss.A @ T, Ti @ ss.B, ss.C @ T, ss.D)
+    sc = Scenario(kind="pulse", duration_s=0.03, frequency_hz=50.0)
+    a = simulate_continuous(ss, paper_controller, sc, output_dt=1e-5)
+    b = simulate_continuous(s2, paper_controller, sc, output_dt=1e-5)
+    assert np.max(np.abs(a.y - b.y)) <= 1e-10 * np.max(np.abs(a.y))
+    assert np.max(np.abs(a.x_h - b.x_h)) <= 1e-10 * np.max(np.abs(a.x_h))
+    assert abs(a.events - b.events) <= 2
