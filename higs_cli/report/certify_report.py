@@ -88,19 +88,24 @@ def _plots(plant: Plant, res: CertifyResult, out: Path) -> list[Path]:
     return files
 
 
+def _cell(text: str) -> str:
+    """Markdown table cell: pipes (as in ||x||) escaped."""
+    return text.replace("|", "\\|")
+
+
 def _markdown(res: CertifyResult, images: list[Path]) -> str:
     lines = [f"# NI certification: {res.plant}", "", f"**Verdict: `{res.verdict}`** - {res.headline}", "",
              res.summary, "", "## Checks", "", "| check | result | value | detail |", "|---|---|---|---|"]
     for c in res.checks:
         mark = "n/a" if c.detail.startswith("not attempted") else ("pass" if c.passed else "FAIL")
         val = "-" if c.value is None else (f"{c.value:.6g}" if isinstance(c.value, float) else str(c.value))
-        lines.append(f"| {c.name} | {mark} | {val} | {c.detail.replace('|', '/')} |")
+        lines.append(f"| {_cell(c.name)} | {mark} | {val} | {_cell(c.detail)} |")
     lines += ["", "## Violation bands of j(G - G*)", ""]
     if res.violation_bands:
         lines += ["| from (rad/s) | to (rad/s) | worst | at (rad/s) | source | probable cause |", "|---|---|---|---|---|---|"]
         for b in res.violation_bands:
             hi = "inf" if b.hi_rad_s is None else f"{b.hi_rad_s:.10g}"
-            lines.append(f"| {b.lo_rad_s:.10g} | {hi} | {b.worst:.4g} | {b.at_rad_s:.6g} | {b.source} | {b.cause} |")
+            lines.append(f"| {b.lo_rad_s:.10g} | {hi} | {b.worst:.4g} | {b.at_rad_s:.6g} | {b.source} | {_cell(b.cause)} |")
     else:
         lines.append("None.")
     if res.dc_gain is not None:

@@ -101,7 +101,8 @@ def sweep(ss: StateSpace, ctrl_type: str, k_h: np.ndarray, omega_h: np.ndarray, 
     seg = segment_starts(w, scenario)
     w_seg = segment_inputs(w, seg)
     S = seg.size - 1
-    Rp = -(-R // kb.LANES) * kb.LANES
+    lanes = kb.lanes_for(R)
+    Rp = -(-R // lanes) * lanes
     pad = np.r_[np.arange(R), np.full(Rp - R, R - 1)].astype(np.int64)
     lev = np.zeros((Rp, S, p))
     band = -np.ones((Rp, S, p))
@@ -129,9 +130,10 @@ def sweep(ss: StateSpace, ctrl_type: str, k_h: np.ndarray, omega_h: np.ndarray, 
         C = np.ascontiguousarray(ss.C, float)
         outs = (o["settle"], o["over"], o["iae"], o["peak"], o_div, o_settled)
         if ctype == 1 and (ss.n_states, ss.n_inputs, p) == (4, 2, 2) and delay == 0:
-            kb.sweep_kernel_n4m2(Ad, Bd, C, bw, K, TOm, limit, x0, seg, lev, band, sgn, ybound, T, *outs)
+            kb.sweep_kernel_n4m2(Ad, Bd, C, bw, K, TOm, limit, x0, seg, lev, band, sgn, ybound, T, *outs, lanes)
         else:
-            kb.sweep_kernel(Ad, Bd, C, bw, ctype, K, TOm, delay, limit, x0, seg, lev, band, sgn, ybound, T, *outs)
+            kb.sweep_kernel(Ad, Bd, C, bw, ctype, K, TOm, delay, limit, x0, seg, lev, band, sgn, ybound, T, *outs,
+                            lanes)
     finally:
         numba.set_num_threads(old)
     div = o_div[:R]

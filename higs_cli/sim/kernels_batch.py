@@ -1,7 +1,7 @@
 """The parallel batch kernel: many HIGS parameter sets on one plant, metrics on the fly.
 
-Runs are grouped in chunks of ``LANES``; a chunk's runs advance in lock step with the lane index
-innermost, so the compiler vectorizes across runs (the single-run loop is latency bound; many
+Runs are grouped in chunks of ``lanes`` runs (:func:`lanes_for`); a chunk's runs advance in lock
+step with the lane index innermost, so the compiler vectorizes across runs (the single-run loop is latency bound; many
 independent runs are not). ``prange`` spreads the chunks over the threads. No trajectory is stored:
 per segment (between input edges) the kernel tracks the last sample outside the 2 % band around
 the segment's settled level, the overshoot past it, and the integral of |y - level|.
@@ -13,13 +13,19 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-LANES = 16
+LANES = 32          # lanes per chunk for large sweeps (wider amortizes the per-sample loop cost)
+LANES_SMALL = 8     # for sweeps of fewer than 4 * LANES runs (less padding)
+
+
+def lanes_for(runs: int) -> int:
+    """Chunk width for a sweep of ``runs`` runs."""
+    return LANES if runs >= 4 * LANES else LANES_SMALL
 
 
 @njit(cache=True, fastmath={"contract"})
 def _chunk(Ad, Bd, C, bw, ctype, K, TOm, delay, limit, x0, seg, lev, band, sgn, ybound, T,
            o_settle, o_over, o_iae, o_peak, o_div, o_settled):
-    """One chunk of ``LANES`` runs (K, TOm: (c, L); lev/band/sgn: (S, p, L); outputs per lane).
+    """One chunk of L runs (K, TOm: (c, L); lev/band/sgn: (S, p, L); outputs per lane).
 
     ``sgn`` is sign(step)/|step| * 100 (so ``sgn * (y - level)`` is the overshoot in %), 0 for a
     segment without an edge; ``band < 0`` marks a segment whose settling time is not measured.
@@ -170,13 +176,13 @@ def _chunk(Ad, Bd, C, bw, ctype, K, TOm, delay, limit, x0, seg, lev, band, sgn, 
 
 @njit(cache=True, parallel=True)
 def sweep_kernel(Ad, Bd, C, bw, ctype, K, TOm, delay, limit, x0, seg, lev, band, sgn, ybound, T,
-                 o_settle, o_over, o_iae, o_peak, o_div, o_settled):
-    """All runs: K, TOm (R, c); lev, band, sgn (R, S, p); R a multiple of ``LANES``."""
+                 o_settle, o_over, o_iae, o_peak, o_div, o_settled, lanes):
+    """All runs: K, TOm (R, c); lev, band, sgn (R, S, p); R a multiple of ``lanes``."""
     R = K.shape[0]
-    nch = R // LANES
+    nch = R // lanes
     for ch in prange(nch):
-        r0 = ch * LANES
-        r1 = r0 + LANES
+        r0 = ch * lanes
+        r1 = r0 + lanes
         _chunk(Ad, Bd, C, bw, ctype,
                np.ascontiguousarray(K[r0:r1].T), np.ascontiguousarray(TOm[r0:r1].T),
                delay, limit, x0, seg,
@@ -303,13 +309,13 @@ def _chunk_n4m2(Ad, Bd, C, bw, K, TOm, limit, x0, seg, lev, band, sgn, ybound, T
 
 @njit(cache=True, parallel=True)
 def sweep_kernel_n4m2(Ad, Bd, C, bw, K, TOm, limit, x0, seg, lev, band, sgn, ybound, T,
-                      o_settle, o_over, o_iae, o_peak, o_div, o_settled):
+                      o_settle, o_over, o_iae, o_peak, o_div, o_settled, lanes):
     """:func:`sweep_kernel` for 4 states, 2 channels, multi-HIGS, no delay."""
     R = K.shape[0]
-    nch = R // LANES
+    nch = R // lanes
     for ch in prange(nch):
-        r0 = ch * LANES
-        r1 = r0 + LANES
+        r0 = ch * lanes
+        r1 = r0 + lanes
         _chunk_n4m2(Ad, Bd, C, bw, np.ascontiguousarray(K[r0:r1].T), np.ascontiguousarray(TOm[r0:r1].T),
                     limit, x0, seg,
                     np.ascontiguousarray(lev[r0:r1].transpose(1, 2, 0)),

@@ -4,6 +4,7 @@ with physics (an independent dense frequency sweep) and with `higs certify` (the
 from __future__ import annotations
 
 import importlib.util
+import io
 import subprocess
 import sys
 
@@ -31,14 +32,35 @@ def test_library_is_reproducible_and_documented():
     assert len(lib) >= 12
     assert sorted(lib) == [p.name for p in GENERATED]                    # nothing stale, nothing missing
     for name, text in lib.items():
-        assert (PLANTS / name).read_text() == text, f"{name}: rerun python plants/make_library.py"
-        raw = yaml.safe_load(text)
-        assert raw["description"] and raw["source"] and raw["expect"]["verdict"]
-        assert "precision" not in raw                                    # exact models
-    assert (PLANTS / "data" / "frd_beam_measured.csv").read_text() == gen.frd_csv()
+        # numerically, not textually: libm/BLAS may differ in the last bit between machines
+        committed = yaml.safe_load((PLANTS / name).read_text())
+        _assert_same(committed, yaml.safe_load(text), name)
+        assert committed["description"] and committed["source"] and committed["expect"]["verdict"]
+        assert "precision" not in committed                              # exact models
+    got = np.loadtxt(PLANTS / "data" / "frd_beam_measured.csv", delimiter=",", skiprows=1)
+    want = np.loadtxt(io.StringIO(gen.frd_csv()), delimiter=",", skiprows=1)
+    assert got.shape == want.shape == (400, 3)
+    np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-12 * np.abs(want).max())
     # numbers survive the YAML round trip bit for bit (repr printing, read as floats)
     for x in (1e-05, -3.4562023365333646e-07, 2.5e+20, 0.1, 1500.0):
         assert float(yaml.safe_load(gen.num(x))) == x
+
+
+def _assert_same(a, b, where: str) -> None:
+    """Equal structure and text; numbers equal to 1e-12 relative."""
+    if isinstance(a, dict):
+        assert isinstance(b, dict) and sorted(a) == sorted(b), where
+        for k in a:
+            _assert_same(a[k], b[k], f"{where}.{k}")
+    elif isinstance(a, list):
+        assert isinstance(b, list) and len(a) == len(b), where
+        for i, (x, y) in enumerate(zip(a, b)):
+            _assert_same(x, y, f"{where}[{i}]")
+    elif isinstance(a, float):
+        assert isinstance(b, float) and b == pytest.approx(a, rel=1e-12, abs=1e-300), \
+            f"{where}: rerun python plants/make_library.py"
+    else:
+        assert a == b, f"{where}: rerun python plants/make_library.py"
 
 
 def _lambda_min_sweep(plant):
