@@ -11,7 +11,6 @@ Wall time includes process hand-off and the JSON-lines writes (fsync per plant),
 from __future__ import annotations
 
 import argparse
-import json
 import statistics
 import sys
 import tempfile

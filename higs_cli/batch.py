@@ -1,10 +1,12 @@
 """`higs batch`: run steps (certify, design, simulate) over a library of plant files.
 
-Pure parts (discovery rules, resume decisions, summaries) are plain functions; the driver
-:func:`run_batch` is the one place with side effects: it appends one JSON line per finished plant
-to the results file (flush + fsync, so a killed run keeps every finished plant) and dispatches the
-work to local worker processes or a Dask scheduler (:mod:`higs_cli.batch_pool`). Per-plant work is
-:func:`higs_cli.batch_run.run_plant` and the step registry :mod:`higs_cli.batch_steps`.
+This module is the batch's orchestration layer, so unlike the numerical core it touches files:
+:func:`discover` and :func:`file_hash` read the file system, :func:`run_batch` appends one JSON
+line per finished plant to the results file (flush + fsync, so a killed run keeps every finished
+plant) and dispatches the work to local worker processes or a Dask scheduler
+(:mod:`higs_cli.batch_pool`). Resume decisions (:func:`reusable`) and summaries are pure. Per-plant
+work is :func:`higs_cli.batch_run.run_plant` with the step registry :mod:`higs_cli.batch_steps`;
+the final ``--json`` / ``--junit`` files are written by the shell through :mod:`higs_cli.atomic`.
 
 Discovery
 ---------
@@ -203,10 +205,22 @@ def hook_from_env() -> dict[str, Any]:
 
 
 def make_tasks(files: Sequence[str], opts: BatchOptions) -> list[Task]:
+    """One task per file. For Dask the file contents travel with the task, so workers on other
+    machines need no shared file system (a worker that sees the file uses it directly)."""
+    from .batch_run import payload_of
+
     hook = hook_from_env()
-    return [Task(index=i, plant_file=f, plant_path=str(Path(f).resolve()), file_hash=file_hash(f),
-                 steps=tuple(opts.steps), hook=hook, step_funcs=opts.step_funcs)
-            for i, f in enumerate(files)]
+    out = []
+    for i, f in enumerate(files):
+        payload = None
+        if opts.scheduler is not None:
+            try:
+                payload = payload_of(f)
+            except OSError:
+                payload = None  # unreadable: the worker reports it as an error row
+        out.append(Task(index=i, plant_file=f, plant_path=str(Path(f).resolve()), file_hash=file_hash(f),
+                        steps=tuple(opts.steps), hook=hook, step_funcs=opts.step_funcs, payload=payload))
+    return out
 
 
 def run_batch(files: Sequence[str], opts: BatchOptions,

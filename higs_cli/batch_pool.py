@@ -9,6 +9,8 @@ plant into an error row. The other plants go on.
 Dask: one task per plant on an existing scheduler. Dask cannot kill a running task, so the
 timeout is enforced inside the task: the steps run in a helper thread and the task returns an
 error row when the deadline passes (that thread runs on in the worker until its step returns).
+The Dask workers need the same higs_cli installed (tasks call :func:`run_plant` by reference). The
+plant file and its FRD data travel with each task, so no shared file system is needed.
 """
 
 from __future__ import annotations

@@ -11,6 +11,7 @@ process exit abruptly (to test worker deaths). Nothing else reads the variable.
 
 from __future__ import annotations
 
+import json
 import os
 import platform
 import socket
@@ -34,6 +35,7 @@ class Task:
     steps: tuple[str, ...]
     hook: dict[str, Any] = field(default_factory=dict)
     step_funcs: dict[str, Callable] | None = None   # in-process stand-ins (tests, Dask); else registry
+    payload: dict[str, bytes] | None = None         # file contents for remote workers (see run_plant)
 
 
 def base_record(task: Task) -> dict[str, Any]:
@@ -75,13 +77,15 @@ def run_plant(task: Task) -> dict[str, Any]:
     import threading
     import warnings
 
+    if task.payload and not Path(task.plant_path).is_file():
+        return _run_shipped(task)
     if threading.current_thread() is not threading.main_thread():
-        rec = _run_plant(task)  # catch_warnings is not thread-safe (Dask thread workers)
+        rec = _run_plant(task, task.plant_path)  # catch_warnings is not thread-safe (Dask threads)
         rec["warnings"] = []
         return rec
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        rec = _run_plant(task)
+        rec = _run_plant(task, task.plant_path)
     seen: list[str] = []
     for w in caught:
         text = f"{w.category.__name__}: {w.message}"
@@ -91,7 +95,42 @@ def run_plant(task: Task) -> dict[str, Any]:
     return rec
 
 
-def _run_plant(task: Task) -> dict[str, Any]:
+def payload_of(path: str | os.PathLike) -> dict[str, bytes]:
+    """The plant file and its FRD data file (if it names one), keyed by path relative to the plant's
+    folder, so a worker without the library on disk can rebuild it (Dask on other machines)."""
+    p = Path(path)
+    out = {p.name: p.read_bytes()}
+    try:
+        import yaml
+
+        doc = yaml.safe_load(out[p.name])
+        frd = doc.get("frd") if isinstance(doc, dict) else None
+        name = frd.get("file") if isinstance(frd, dict) else None
+        if isinstance(name, str) and name and not Path(name).is_absolute() and ".." not in Path(name).parts:
+            out[name] = (p.parent / name).read_bytes()
+    except Exception:  # a broken file is shipped as it is; the worker reports the problem
+        pass
+    return out
+
+
+def _run_shipped(task: Task) -> dict[str, Any]:
+    """Rebuild the plant's files in a temporary folder, run there, report the original names."""
+    import tempfile
+
+    assert task.payload is not None
+    with tempfile.TemporaryDirectory(prefix="higs-batch-") as tmp:
+        for rel, data in task.payload.items():
+            dest = Path(tmp) / rel
+            dest.parent.mkdir(parents=True, exist_ok=True)
+            dest.write_bytes(data)
+        local = str(Path(tmp) / Path(task.plant_path).name)
+        rec = _run_plant(task, local)
+    rec["warnings"] = []
+    text = json.dumps(rec).replace(local, task.plant_file).replace(tmp, str(Path(task.plant_file).parent))
+    return json.loads(text)
+
+
+def _run_plant(task: Task, path: str) -> dict[str, Any]:
     from .batch_steps import STEPS, StepSkipped
     from .errors import InputError, NegativeResult
     from .files import load_plant
@@ -100,11 +139,14 @@ def _run_plant(task: Task) -> dict[str, Any]:
     rec = base_record(task)
     rec["host"] = socket.gethostname()
     rec["python"] = platform.python_version()
+    from . import __version__
+
+    rec["higs_version"] = __version__
     funcs = task.step_funcs or STEPS
     try:
         _apply_hook(task)
         t0 = time.perf_counter()
-        plant = load_plant(task.plant_path)
+        plant = load_plant(path)
         rec["load_seconds"] = time.perf_counter() - t0
     except InputError as exc:
         rec["error"] = str(exc)

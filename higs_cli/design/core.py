@@ -27,6 +27,7 @@ from .sweep import Progress, run_sweep
 # DF error ~ 2.3 / samples per period, THEORY.md 5). The plant itself is discretized exactly (ZOH).
 SAMPLES_PER_FASTEST_PERIOD = 20
 SAMPLES_PER_RESONANCE = 200
+MAX_STEPS_PER_RUN = 200_000   # for n <= 8 states (cost per step ~ n^2); the resonance rule has priority
 
 
 def controller_type(plant: Plant, requested: str | None) -> str:
@@ -38,6 +39,16 @@ def controller_type(plant: Plant, requested: str | None) -> str:
     if requested in ("higs", "cascade_higs") and p != 1:
         raise InputError("command line", "--type", f"{requested} is for SISO plants; this plant is {p}x{m} (use multi_higs)")
     return requested
+
+
+def _dc_gain_or_refuse(ss, name: str) -> np.ndarray:
+    G0 = None
+    if abs(np.linalg.det(ss.A)) > 0 and np.linalg.cond(ss.A) < 1e14:
+        G0 = dc_gain(ss)
+    if G0 is None or not np.all(np.isfinite(G0)):
+        raise NegativeResult(f"{name}: the plant has a pole at s = 0 (det A = 0), so G(0) is infinite; the "
+                             "design theorem (K_h^-1 - G(0) > 0) needs a minimal NI plant with det A != 0")
+    return G0
 
 
 def gatekeep(verdict: str, force: bool, plant: Plant, summary: str = "") -> tuple[str, list[str]]:
@@ -58,14 +69,20 @@ def gatekeep(verdict: str, force: bool, plant: Plant, summary: str = "") -> tupl
     raise NegativeResult(f"{plant.name}: unknown certify verdict {verdict!r}")
 
 
-def sweep_implementation(plant: Plant, options: DesignOptions) -> tuple[Implementation, list[str]]:
+def sweep_implementation(plant: Plant, options: DesignOptions,
+                         duration_s: float | None = None) -> tuple[Implementation, list[str]]:
+    """The plant's implementation, or (none given) a sample rate chosen from its poles."""
     imp = plant.implementation.merged(options.implementation)
     if imp.sample_rate_hz is not None:
         return imp, []
     assert plant.ss is not None
     fastest = float(np.max(np.abs(np.linalg.eigvals(plant.ss.A)), initial=1.0))
     first = float(np.min(first_resonance(plant.ss)))
-    fs = float(f"{max(SAMPLES_PER_FASTEST_PERIOD * fastest, SAMPLES_PER_RESONANCE * first) / (2 * math.pi):.3g}")
+    w_fs = SAMPLES_PER_FASTEST_PERIOD * fastest
+    if duration_s:
+        budget = MAX_STEPS_PER_RUN * min(1.0, (8.0 / plant.ss.n_states) ** 2)
+        w_fs = min(w_fs, 2 * math.pi * budget / duration_s)
+    fs = float(f"{max(w_fs, SAMPLES_PER_RESONANCE * first) / (2 * math.pi):.3g}")
     note = (f"the plant file sets no implementation.sample_rate_hz: the sweep ran at {fs:g} Hz "
             f"(>= {SAMPLES_PER_FASTEST_PERIOD} samples per period of the fastest pole, >= {SAMPLES_PER_RESONANCE} "
             "per period of the first resonance) as a stand-in for continuous time; set the device's rate "
@@ -148,13 +165,14 @@ def design(plant: Plant, options: DesignOptions, *, certify_result: Any = None,
     if G0 is None:
         if plant.ss is None:
             raise NegativeResult(f"{plant.name}: no DC gain known (FRD without low-frequency data)")
-        G0 = dc_gain(plant.ss)
+        G0 = _dc_gain_or_refuse(plant.ss, plant.name)
     if plant.ss is None:
         notes.append("G(0) from certify's FRD estimate (lowest measured frequency): the LMI is only as good as "
                      "the data's low-frequency end")
     G0 = np.atleast_2d(np.real(np.asarray(G0)).astype(float))
     nearby = getattr(certify_result, "nearby", None)
-    nearby_G0 = dc_gain(nearby) if (guarantee == "nearby_plant" and nearby is not None) else None
+    nearby_G0 = _dc_gain_or_refuse(nearby, f"{plant.name} (nearby NI plant)") \
+        if (guarantee == "nearby_plant" and nearby is not None) else None
     if nearby_G0 is not None:
         notes.append("K_h meets the LMI for both the printed G(0) and the nearby NI plant's G(0)")
     elif guarantee == "nearby_plant":
@@ -193,7 +211,7 @@ def design(plant: Plant, options: DesignOptions, *, certify_result: Any = None,
         notes.append("FRD-only plant: omega_h was chosen in the frequency domain from the describing-function "
                      "closed loop (a quasi-linear argument, not a time-domain simulation or a guarantee)")
     else:
-        implementation, extra = sweep_implementation(plant, options)
+        implementation, extra = sweep_implementation(plant, options, scenario.duration_s)
         notes += extra
         sweep = _time_domain_sweep(plant, ctype, lmi, G0, options, scenario, implementation, progress,
                                    simulate_batch)

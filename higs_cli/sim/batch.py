@@ -1,7 +1,7 @@
 """Parameter sweeps: thousands of sampled HIGS runs on one plant, metrics only.
 
 ``sweep`` is what ``higs design`` calls for its omega_h sweep. It runs the same loop as
-:func:`higs_cli.sim.discrete.simulate_discrete` (same arithmetic) in the parallel batch kernel of
+:func:`higs_cli.sim.discrete.simulate_discrete` (same equations) in the parallel batch kernel of
 :mod:`higs_cli.sim.kernels_batch` and computes the metrics of :mod:`higs_cli.sim.metrics` on the
 fly against the analytic settled levels (the loop's DC steady state in gain mode), without
 storing trajectories. Memory is O(runs x segments x outputs).

@@ -79,12 +79,25 @@ def sweep_args(runs: int = 256, duration_s: float = 1.0):
 
 def batch_rss_child() -> None:
     """Entry point of the fresh process that measures the sweep's peak memory."""
-    import resource
-
     from .batch import sweep
 
     sweep(*sweep_args())
-    print(json.dumps({"peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0}))
+    print(json.dumps({"peak_rss_mb": _peak_rss_mb()}))
+
+
+def _peak_rss_mb() -> float:
+    """Peak resident memory of this process image: VmHWM (Linux; unlike ru_maxrss it is not
+    inherited from the parent across fork + exec), else ru_maxrss."""
+    try:
+        with open("/proc/self/status") as fh:
+            for line in fh:
+                if line.startswith("VmHWM:"):
+                    return float(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    import resource
+
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
 def _python_control_rate(ss, ctrl, imp, steps: int = 2000) -> float | None:

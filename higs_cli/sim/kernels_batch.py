@@ -1,11 +1,12 @@
 """The parallel batch kernel: many HIGS parameter sets on one plant, metrics on the fly.
 
 Runs are grouped in chunks of ``lanes`` runs (:func:`lanes_for`); a chunk's runs advance in lock
-step with the lane index innermost, so the compiler vectorizes across runs (the single-run loop is latency bound; many
-independent runs are not). ``prange`` spreads the chunks over the threads. No trajectory is stored:
+step with the lane index innermost, so the compiler vectorizes across runs (one run is a serial
+dependency chain; many independent runs are not). ``prange`` spreads the chunks over the threads. No trajectory is stored:
 per segment (between input edges) the kernel tracks the last sample outside the 2 % band around
 the segment's settled level, the overshoot past it, and the integral of |y - level|.
-Arithmetic per run is the same as :func:`higs_cli.sim.kernels.loop_generic`.
+The update equations per run are those of :mod:`higs_cli.sim.kernels` (summation order may differ,
+so results agree with single runs to round-off; the tests compare them).
 """
 
 from __future__ import annotations

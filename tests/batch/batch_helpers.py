@@ -21,7 +21,7 @@ def copy_plants(dest: Path, names=SMALL) -> list[Path]:
 
 def strip_volatile(rec: dict) -> dict:
     """A record without timings, host and bookkeeping (what must agree across executors)."""
-    drop = {"seconds", "load_seconds", "host", "python", "finished_at", "resumed", "index", "warnings"}
+    drop = {"seconds", "load_seconds", "host", "python", "finished_at", "resumed", "index", "warnings", "higs_version"}
     out = {k: v for k, v in rec.items() if k not in drop}
     out["steps"] = {n: {k: v for k, v in e.items() if k not in ("seconds", "traceback")}
                     for n, e in (rec.get("steps") or {}).items()}

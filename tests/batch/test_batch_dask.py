@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import importlib.util
 import json
+from pathlib import Path
 
 import pytest
 from batch_helpers import strip_volatile  # noqa: E402  (on sys.path via conftest)
 
-from higs_cli.batch import HOOK_ENV, BatchOptions, discover, read_results, run_batch
+from higs_cli.batch import HOOK_ENV, BatchOptions, discover, make_tasks, read_results, run_batch
 
 distributed = pytest.importorskip("distributed")
 HAVE_NI = importlib.util.find_spec("higs_cli.ni") is not None and \
@@ -66,3 +67,32 @@ def test_cli_scheduler_option(cluster, small_lib, tmp_path):
     strip = lambda ps: [{k: v for k, v in p.items() if k not in ("seconds", "host", "steps", "warnings")}
                         for p in ps]  # noqa: E731
     assert strip(outs["dask"]["plants"]) == strip(outs["local"]["plants"])
+
+
+def test_worker_without_the_files_rebuilds_them_from_the_task(tmp_path):
+    """A remote Dask worker does not see the library: the shipped contents give the same record,
+    FRD data file included, and messages name the original files."""
+    import dataclasses
+    import shutil
+
+    from batch_helpers import BAD_YAML, PLANTS
+
+    from higs_cli.batch_run import run_plant
+
+    lib = tmp_path / "lib"
+    (lib / "data").mkdir(parents=True)
+    shutil.copy(PLANTS / "frd_beam_measured.yaml", lib)
+    shutil.copy(PLANTS / "data" / "frd_beam_measured.csv", lib / "data")
+    (lib / "bad.yaml").write_text(BAD_YAML)
+    files = discover([str(lib)])
+    tasks = make_tasks(files, BatchOptions(steps=("load",), scheduler="tcp://unused"))
+    for task in tasks:
+        assert task.payload is not None
+        here = run_plant(task)
+        away = run_plant(dataclasses.replace(task, plant_path=str(tmp_path / "elsewhere" / Path(task.plant_file).name)))
+        assert {k: v for k, v in strip_volatile(away).items() if k != "plant_path"} == \
+            {k: v for k, v in strip_volatile(here).items() if k != "plant_path"}
+    frd = run_plant(dataclasses.replace(tasks[1], plant_path="/nonexistent/frd_beam_measured.yaml"))
+    assert frd["status"] == "pass" and frd["numbers"]["load.has_frd"] is True
+    bad = run_plant(dataclasses.replace(tasks[0], plant_path="/nonexistent/bad.yaml"))
+    assert bad["status"] == "error" and bad["error"].startswith(str(lib / "bad.yaml"))

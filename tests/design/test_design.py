@@ -138,3 +138,11 @@ def test_scenario_adapts_to_slow_plants(mems_plant):
     assert sc.duration_s * sc.frequency_hz == pytest.approx(2.0)   # still two pulse periods
     fixed, _ = resolve_scenario(plant, DesignOptions(adapt_scenario=False))
     assert fixed == Scenario()
+
+
+def test_pole_at_origin_is_refused_with_reason():
+    # free mass + flexible mode: det A = 0, G(0) infinite (the theorem needs det A != 0)
+    ss = modal_plant([0.0, 2 * np.pi * 40], [0.0, 0.02], np.array([[1.0, 1.0]]))
+    plant = Plant(name="free", ss=ss, implementation=Implementation(sample_rate_hz=10000), source_file="free.yaml")
+    with pytest.raises(NegativeResult, match="pole at s = 0"):
+        design(plant, DesignOptions(), certify_result=SimpleNamespace(verdict="ni", dc_gain=None, nearby=None))
