@@ -13,7 +13,7 @@ HELP = """Design a HIGS controller for the plant in PLANT (a plant file).
 
 Runs certify first. ni / strictly_ni: the design carries the stability guarantee of the
 LMI theorem. ni_within_precision: it proceeds with a warning (the guarantee holds for the
-nearby NI plant, and K_h also meets the LMI for its G(0)). not_ni: refused unless --force,
+nearby NI plant; when certify returns it, K_h also meets the LMI for its G(0)). not_ni: refused unless --force,
 then labeled "no stability guarantee".
 
 K_h: largest diagonal gains with K_h^-1 - sym G(0) >= MARGIN I and a DC-gain increase
@@ -197,8 +197,13 @@ def _summary(result, comparison, out, report) -> None:
     if sw is not None and sw.chosen is not None:
         ch = sw.chosen_dict()
         rej = sw.rejected_counts()
+        def score(v):
+            return "-" if v is None else (f"{v * 1e3:.4g} ms" if sw.metric == "settling" else f"{v:.4g}")
+
+        rob = "; ".join(f"+-{float(r) * 100:g} % omega_h: worst {score(v['worst_score'])}"
+                        for r, v in sw.robustness.items())
         con.print(f"omega_h sweep: {sw.n_runs} runs ({', '.join(f'{n} {r}' for r, n in rej.items()) or 'none rejected'}), "
-                  f"metric {sw.metric}, chosen score {ch['score']:.4g}")
+                  f"metric {sw.metric}: chosen {score(ch['score'])}" + (f" ({rob})" if rob else ""))
     for n in result.notes:
         con.print(f"[dim]note: {n}[/]")
     if comparison is not None:

@@ -17,7 +17,7 @@ from ..lti import dc_gain
 from ..plant import Implementation, Plant
 from .lmi import LmiResult, solve_gains
 from .options import DesignOptions
-from .resonance import default_grid, first_resonance, first_resonance_frd
+from .resonance import default_grid, first_resonance
 from .result import DesignResult, SweepOutcome
 from .sweep import Progress, run_sweep
 

@@ -42,6 +42,7 @@ class SweepOutcome:
     chosen: int | None
     open_loop: dict[str, Any]
     context: dict[str, Any] = field(default_factory=dict)
+    robustness: dict[str, Any] = field(default_factory=dict)   # {"0.02": {runs, worst_score, rejected}, ...}
 
     @property
     def n_runs(self) -> int:
@@ -72,7 +73,7 @@ class SweepOutcome:
             "grid": {"omega_h": [list(g) for g in self.grid], "gain_fractions": list(self.gain_fractions)},
             "runs": self.n_runs, "scores": pts, "chosen": self.chosen_dict(),
             "rejected": {"count": len(rej), "by_reason": self.rejected_counts(), "points": rej},
-            "open_loop": self.open_loop, "context": self.context,
+            "open_loop": self.open_loop, "context": self.context, "robustness": self.robustness,
         }
 
 

@@ -156,6 +156,31 @@ def refine_points(best_w: np.ndarray, best_f: float, h: np.ndarray, df: float,
     return pts
 
 
+ROBUST_RADII = (0.02, 0.05)   # relative omega_h perturbations checked around the chosen point
+
+
+def _robustness(runner: _Runner, best: int, metric: str, weights: tuple[float, float, float],
+                ol_ref: dict[str, float], max_overshoot: float | None) -> dict[str, Any]:
+    """Worst score when every omega_h moves by +-r (all sign combinations up to two channels,
+    one channel at a time beyond): a choice on a narrow spike of a jagged landscape shows here."""
+    f, k, w, _ = runner.rows[best]
+    c = w.size
+    out: dict[str, Any] = {}
+    for r in ROBUST_RADII:
+        dirs = [np.array(d) for d in itertools.product((-1.0, 0.0, 1.0), repeat=c) if any(d)] if c <= 2 else \
+            [s * np.eye(c)[i] for i in range(c) for s in (-1.0, 1.0)]
+        W = np.array([w * (1.0 + r * d) for d in dirs])
+        K = np.repeat(k[None, :], len(W), axis=0)
+        keep = [i for i in range(len(W)) if _admissible(runner.ctrl_type, k, W[i])]
+        if not keep:
+            continue
+        agg = _aggregate(runner.sim(K[keep], W[keep]))
+        sc, rs = score_runs(agg, metric, weights, ol_ref, max_overshoot)
+        out[f"{r:g}"] = {"runs": len(keep), "worst_score": float(np.nanmax(sc)) if np.any(np.isfinite(sc)) else None,
+                         "rejected": int(sum(1 for x in rs if x))}
+    return out
+
+
 def run_sweep(*, ctrl_type: str, gains_for: Callable[[float], np.ndarray], grid: list[np.ndarray],
               fractions: tuple[float, ...], metric: str, weights: tuple[float, float, float],
               max_overshoot: float | None, refine_rounds: int,
@@ -193,6 +218,7 @@ def run_sweep(*, ctrl_type: str, gains_for: Callable[[float], np.ndarray], grid:
     agg = runner.merged()
     scores, reasons = score_runs(agg, metric, weights, ol_ref, max_overshoot)
     best = best_index(scores, agg["iae"])
+    robustness = {} if best is None else _robustness(runner, best, metric, weights, ol_ref, max_overshoot)
     return SweepOutcome(
         method="time_domain", metric=metric, weights=tuple(weights), max_overshoot=max_overshoot,
         layout=layout, grid=tuple(tuple(float(v) for v in g) for g in grid),
@@ -202,4 +228,4 @@ def run_sweep(*, ctrl_type: str, gains_for: Callable[[float], np.ndarray], grid:
         settling_time_s=agg["settling_all"], overshoot_pct=agg["overshoot_all"], iae=agg["iae_all"],
         scores=scores, reasons=tuple(reasons), chosen=best,
         open_loop=dict(open_loop),
-        context=dict(context or {}))
+        context=dict(context or {}), robustness=robustness)

@@ -138,6 +138,12 @@ def narrative(plant: Any, result: Any, comparison: Any | None) -> list[tuple[str
                f"{ch['score']:.4g}; worst-output settling {_ms(float(np.max(ch['settling_time_s'])))} against "
                f"{_ms(ol)} in open loop. omega_h does not enter the stability condition, so the sweep can only "
                f"change performance, not the guarantee.")
+        for r, v in sw.robustness.items():
+            worst = v.get("worst_score")
+            val = _ms(worst) if (sw.metric == "settling" and worst is not None) else \
+                ("-" if worst is None else f"{worst:.4g}")
+            txt += (f" Sensitivity: moving omega_h by +-{float(r) * 100:g} % ({v['runs']} runs) gives a worst "
+                    f"score of {val}" + (f" ({v['rejected']} rejected)" if v["rejected"] else "") + ".")
         out.append(("Integrator frequencies", txt))
     elif result.omega_method == "frd_describing_function":
         out.append(("Integrator frequencies", "FRD-only plant: omega_h chosen in the frequency domain from the "
@@ -149,7 +155,12 @@ def narrative(plant: Any, result: Any, comparison: Any | None) -> list[tuple[str
         txt = f"Second path (the simulate API, not the sweep kernel): worst-output settling {_ms(dset)} for the design"
         if comparison.reference is not None:
             rset = comparison.worst_settling("reference")
-            verdict = "no slower than" if (dset is not None and rset is not None and dset <= rset) else "SLOWER than"
+            if dset is not None and rset is not None and dset < rset:
+                verdict = "faster than"
+            elif dset is not None and rset is not None and dset == rset:
+                verdict = "no slower than"
+            else:
+                verdict = "SLOWER than"
             txt += (f", {_ms(rset)} for the reference '{comparison.reference_name}' "
                     f"(k_h = {', '.join(f'{k:.4g}' for k in comparison.reference_controller.k_h)}, omega_h = "
                     f"{', '.join(f'{w:.5g}' for w in comparison.reference_controller.omega_h)}): the design settles "
@@ -186,12 +197,12 @@ def write_report(out_dir: str | Path, plant: Any, result: Any, options: Any, com
     images: list[tuple[str, str]] = []
     if result.sweep is not None and result.sweep.chosen is not None:
         fig = sweep_figure(result, names)
-        written.append(save_figure(fig, out / "sweep.png", dpi=110))
+        written.append(save_figure(fig, out / "sweep.png", dpi=110, bbox_inches="tight"))
         plt.close(fig)
         images.append(("sweep.png", "Score against omega_h per channel"))
     if comparison is not None:
         fig = response_figure(comparison, names)
-        written.append(save_figure(fig, out / "response.png", dpi=110))
+        written.append(save_figure(fig, out / "response.png", dpi=110, bbox_inches="tight"))
         plt.close(fig)
         images.append(("response.png", f"{comparison.scenario.kind} response: open loop, design, reference"))
     paras = narrative(plant, result, comparison)

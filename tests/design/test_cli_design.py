@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import re
 
-import numpy as np
 import pytest
 from typer.testing import CliRunner
 
@@ -50,7 +49,8 @@ def test_main_job_outputs(main_job, mems_plant):
         assert (d / "report" / f).stat().st_size > 0
     html = (d / "report" / "design.html").read_text()
     assert not re.search(r'src="(?!data:)', html)    # self-contained
-    assert "no slower than" in (d / "report" / "design.md").read_text()
+    md = (d / "report" / "design.md").read_text()
+    assert ("faster than" in md or "no slower than" in md) and "SLOWER" not in md
 
 
 def test_simulate_accepts_the_written_file(main_job):

@@ -146,3 +146,24 @@ def test_pole_at_origin_is_refused_with_reason():
     plant = Plant(name="free", ss=ss, implementation=Implementation(sample_rate_hz=10000), source_file="free.yaml")
     with pytest.raises(NegativeResult, match="pole at s = 0"):
         design(plant, DesignOptions(), certify_result=SimpleNamespace(verdict="ni", dc_gain=None, nearby=None))
+
+
+def test_frd_only_plant_uses_describing_function_and_says_so(tmp_path):
+    from higs_cli.files import load_controller, load_plant
+    from higs_cli.freq import tune_omega_frd
+    from higs_cli.report.design_report import write_report
+    from tests.conftest import ROOT
+
+    plant = load_plant(ROOT / "plants" / "frd_beam_measured.yaml")
+    G0 = plant.frd.response[0].real   # stand-in for certify's FRD DC estimate
+    cert = SimpleNamespace(verdict="ni", dc_gain=G0, nearby=None, summary="")
+    r = design(plant, DesignOptions(), certify_result=cert)
+    assert r.omega_method == "frd_describing_function" and r.sweep is None
+    assert any("describing-function" in n for n in r.notes)
+    assert r.lmi.k_h[0] == pytest.approx((2 / 3) / G0[0, 0], rel=1e-6)   # single HIGS closed form
+    direct = tune_omega_frd(plant, r.lmi.k_h, "higs")
+    assert r.controller.omega_h == pytest.approx(direct.omega_h)
+    write_report(tmp_path, plant, r, DesignOptions(), None)
+    assert "describing-function" in (tmp_path / "design.md").read_text()
+    (tmp_path / "c.yaml").write_text(controller_yaml(r))
+    assert load_controller(tmp_path / "c.yaml").extra["omega_method"] == "frd_describing_function"
