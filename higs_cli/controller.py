@@ -48,7 +48,7 @@ class Controller:
             imp = self.implementation
             d["implementation"] = {
                 "sample_rate_hz": imp.sample_rate_hz,
-                "delay_samples": imp.delay_samples,
+                "delay_samples": imp.delay,
                 "output_limit": list(imp.output_limit) if imp.output_limit is not None else None,
             }
         return d

@@ -216,9 +216,9 @@ def parse_implementation(obj: Any, src: str, where: str = "implementation") -> I
     fs_val = None if fs is None else as_number(fs, src, f"{where}.sample_rate_hz", minimum=0, strict_min=True)
     if fs_val is not None and fs_val > 1e9:
         raise InputError(src, f"{where}.sample_rate_hz", f"expected at most 1e9 Hz, got {fs_val:g}")
-    delay = m.get("delay_samples", 0) or 0
-    d = as_number(delay, src, f"{where}.delay_samples", minimum=0)
-    if d != int(d) or d > 1000:
+    delay = m.get("delay_samples")
+    d = None if delay is None else as_number(delay, src, f"{where}.delay_samples", minimum=0)
+    if d is not None and (d != int(d) or d > 1000):
         raise InputError(src, f"{where}.delay_samples", f"expected a whole number of samples 0..1000, got {d:g}")
     lim = m.get("output_limit")
     limit: tuple[float, ...] | None
@@ -231,7 +231,7 @@ def parse_implementation(obj: Any, src: str, where: str = "implementation") -> I
                       for i, v in enumerate(lim))
     else:
         limit = (as_number(lim, src, f"{where}.output_limit", minimum=0, strict_min=True),)
-    return Implementation(sample_rate_hz=fs_val, delay_samples=int(d), output_limit=limit)
+    return Implementation(sample_rate_hz=fs_val, delay_samples=None if d is None else int(d), output_limit=limit)
 
 
 # ---------------------------------------------------------------- plant files

@@ -250,7 +250,7 @@ def frequency_response(plant: Plant, ctrl: Controller, *, sampled: bool = False,
     if sampled and not fs:
         raise InputError(plant.source_file or plant.name, "implementation.sample_rate_hz",
                          "--sampled needs a sample rate in the plant or controller file")
-    delay = impl.delay_samples if sampled else 0
+    delay = impl.delay if sampled else 0
     closed_form = ctrl.type != "cascade_higs" and not sampled
     names = plant.output_names()
     responses = []

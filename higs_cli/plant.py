@@ -85,8 +85,13 @@ class Implementation:
     """The device's digital controller: sample rate, computation delay, actuator limit."""
 
     sample_rate_hz: float | None = None
-    delay_samples: int = 0
+    delay_samples: int | None = None  # None = not set here (merging keeps the other value)
     output_limit: tuple[float, ...] | None = None  # per channel, plant input units
+
+    @property
+    def delay(self) -> int:
+        """The computation delay in samples (0 when not set)."""
+        return int(self.delay_samples or 0)
 
     def merged(self, override: "Implementation | None") -> "Implementation":
         """This implementation with the fields that ``override`` sets replacing ours."""
@@ -94,7 +99,7 @@ class Implementation:
             return self
         return Implementation(
             sample_rate_hz=override.sample_rate_hz if override.sample_rate_hz is not None else self.sample_rate_hz,
-            delay_samples=override.delay_samples if override.delay_samples else self.delay_samples,
+            delay_samples=override.delay_samples if override.delay_samples is not None else self.delay_samples,
             output_limit=override.output_limit if override.output_limit is not None else self.output_limit,
         )
 

@@ -109,7 +109,8 @@ def _run(plant_file, ctrl_file, kind, duration, engine, out, json_path, fmt, amp
     d = _num(delay, "--delay-samples")
     if d is not None and (d < 0 or d != int(d) or d > 1000):
         raise InputError("command line", "--delay-samples", f"expected a whole number 0..1000, got {delay}")
-    override = Implementation(sample_rate_hz=fs, delay_samples=int(d or 0)) if (fs or d) else None
+    override = Implementation(sample_rate_hz=fs, delay_samples=None if d is None else int(d)) \
+        if (fs is not None or d is not None) else None
     imp = plant.implementation.merged(ctrl.implementation).merged(override)
     sc = make_scenario(kind, n_states=plant.ss.n_states, n_inputs=plant.ss.n_inputs,
                        duration=_num(duration, "--duration"), amplitude=_num(amplitude, "--amplitude"),

@@ -17,7 +17,7 @@ def _ms(v: float | None) -> str:
     return "-" if v is None or not math.isfinite(v) else f"{v * 1e3:.3g} ms"
 
 
-def sweep_figure(result: Any, names: tuple[str, ...]):
+def sweep_figure(result: Any, names: tuple[str, ...], reference: Any = None):
     """Score vs omega_h per channel: every accepted run, the best score per omega_h, the choice."""
     import matplotlib
 
@@ -48,6 +48,8 @@ def sweep_figure(result: Any, names: tuple[str, ...]):
         cen = sw.context.get("grid_center_rad_s")
         if cen:
             ax.axvline(cen[i], color="tab:purple", ls="--", lw=0.8, label="k_h x first resonance")
+        if reference is not None and len(reference.omega_h) == c:
+            ax.axvline(reference.omega_h[i], color="tab:red", ls="-.", lw=0.8, label=f"reference ({reference.name or 'compare'})")
         ax.set_xscale("log")
         from matplotlib.ticker import NullFormatter
 
@@ -196,7 +198,7 @@ def write_report(out_dir: str | Path, plant: Any, result: Any, options: Any, com
     written: list[Path] = []
     images: list[tuple[str, str]] = []
     if result.sweep is not None and result.sweep.chosen is not None:
-        fig = sweep_figure(result, names)
+        fig = sweep_figure(result, names, comparison.reference_controller if comparison is not None else None)
         written.append(save_figure(fig, out / "sweep.png", dpi=110, bbox_inches="tight"))
         plt.close(fig)
         images.append(("sweep.png", "Score against omega_h per channel"))

@@ -41,7 +41,7 @@ class SimResult:
             "diverged": self.diverged,
             "scenario": self.scenario.to_dict(),
             "controller": self.controller.to_dict(),
-            "implementation": {"sample_rate_hz": imp.sample_rate_hz, "delay_samples": imp.delay_samples,
+            "implementation": {"sample_rate_hz": imp.sample_rate_hz, "delay_samples": imp.delay,
                                "output_limit": list(imp.output_limit) if imp.output_limit else None},
             "metrics": {k: [m.to_dict() for m in v] for k, v in self.metrics.items()},
             "invariants": self.invariants,
@@ -103,7 +103,7 @@ def simulate(plant: Plant, controller: Controller, scenario: Scenario, *, engine
         say("closed loop")
         cl = simulate_discrete(ss, controller, scenario, imp)
         notes.append(f"sampled controller at {imp.sample_rate_hz:g} Hz, ZOH, integrate-then-project HIGS, "
-                     f"delay {imp.delay_samples} sample(s)")
+                     f"delay {imp.delay} sample(s)")
     else:
         try:
             from .continuous import simulate_continuous

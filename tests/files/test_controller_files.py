@@ -76,3 +76,13 @@ def test_controller_must_fit_the_plant(tmp_path, mems_plant):
     nonsquare.write_text("name: ns\nstate_space: {A: [[-1]], B: [[1, 1]], C: [[1]]}\n")
     with pytest.raises(InputError, match="square"):
         check_controller_fits(load_plant(nonsquare), c, "ctrl.yaml")
+
+
+def test_implementation_override_can_reset_delay_to_zero():
+    from higs_cli.plant import Implementation
+
+    plant_imp = Implementation(sample_rate_hz=80000, delay_samples=1)
+    assert plant_imp.merged(Implementation(delay_samples=0)).delay == 0
+    assert plant_imp.merged(Implementation(sample_rate_hz=1000)).delay == 1
+    assert plant_imp.merged(Implementation(sample_rate_hz=1000)).sample_rate_hz == 1000
+    assert Implementation().delay == 0
