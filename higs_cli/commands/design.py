@@ -71,7 +71,9 @@ def register(app: typer.Typer) -> None:
         out: Optional[Path] = typer.Option(None, "-o", "--output", help="Write the controller file (loadable by `higs simulate`)."),
         json_path: Optional[Path] = typer.Option(None, "--json", help="Write the full design result as JSON."),
         report: Optional[Path] = typer.Option(None, "--report", help="Write a report folder (plots, Markdown, HTML)."),
-        compare: Optional[Path] = typer.Option(None, "--compare", help="Reference controller file to compare against."),
+        compare: Optional[Path] = typer.Option(None, "--compare", help="Reference controller file to compare against "
+                                               "[default with --report: configs/<plant name>_*.yaml next to the plant folder, if any]."),
+        no_compare: bool = typer.Option(False, "--no-compare", help="No reference design in the report."),
         ctrl_type: Optional[str] = typer.Option(None, "--type", help="higs | multi_higs | cascade_higs [default: higs for SISO, multi_higs for MIMO]."),
         objective: Optional[str] = typer.Option(None, "--objective", help="max-min | max-trace | logdet: fixes K_h (no gain sweep)."),
         gain_fraction: Optional[float] = typer.Option(None, "--gain-fraction", help="Use this fraction (0, 1] of the largest feasible gains (fixes K_h)."),
@@ -102,6 +104,11 @@ def register(app: typer.Typer) -> None:
 
         plant = load_plant(plant_file)
         ref = load_controller(compare) if compare is not None else None
+        ref_note = ""
+        if ref is None and report is not None and not no_compare:
+            compare, ref = _find_reference(plant_file, plant)
+            if ref is not None:
+                ref_note = f"reference design {compare} found next to the plant folder (--no-compare skips it)"
         span = _floats(grid_span, "--grid-span")
         if len(span) != 2:
             raise InputError("command line", "--grid-span", "expected LOW,HIGH")
@@ -143,6 +150,8 @@ def register(app: typer.Typer) -> None:
             from ..report.design_report import write_report
 
             write_report(report, plant, result, opts, comparison)
+        if ref_note:
+            err.print(f"note: {ref_note}")
         for msg in result.warnings:
             err.print(f"[yellow]warning:[/] {msg}")
         err.file.flush()
@@ -165,6 +174,22 @@ def register(app: typer.Typer) -> None:
                 bar.update(tasks[label], completed=done, total=total)
 
             return design(plant, opts, progress=progress)
+
+
+def _find_reference(plant_file: Path, plant):
+    """A controller file ``configs/<plant name>_*.yaml`` beside the plant's folder that fits it."""
+    from ..errors import InputError
+    from ..files import check_controller_fits, load_controller
+
+    folder = Path(plant_file).resolve().parent.parent / "configs"
+    for cand in sorted(folder.glob(f"{plant.name}_*.yaml")) if folder.is_dir() else []:
+        try:
+            ctrl = load_controller(cand)
+            check_controller_fits(plant, ctrl)
+        except InputError:
+            continue
+        return cand, ctrl
+    return None, None
 
 
 def _fmt(v, unit: str = "", scale: float = 1.0, digits: int = 4) -> str:

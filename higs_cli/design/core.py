@@ -191,11 +191,12 @@ def design(plant: Plant, options: DesignOptions, *, certify_result: Any = None,
     t0 = time.perf_counter()
     sweep: SweepOutcome | None = None
     scenario = None
-    if plant.ss is not None:
-        scenario, more = resolve_scenario(plant, options)
-        notes += more
     frd_tuning = None
     implementation = plant.implementation.merged(options.implementation)
+    if plant.ss is not None:
+        scenario, more = resolve_scenario(plant, options)
+        implementation, extra = sweep_implementation(plant, options, scenario.duration_s)
+        notes += more + extra
     if options.omega_h is not None:
         omega = tuple(float(v) for v in options.omega_h)
         want = 2 if ctype == "cascade_higs" else G0.shape[0]
@@ -211,8 +212,6 @@ def design(plant: Plant, options: DesignOptions, *, certify_result: Any = None,
         notes.append("FRD-only plant: omega_h was chosen in the frequency domain from the describing-function "
                      "closed loop (a quasi-linear argument, not a time-domain simulation or a guarantee)")
     else:
-        implementation, extra = sweep_implementation(plant, options, scenario.duration_s)
-        notes += extra
         sweep = _time_domain_sweep(plant, ctype, lmi, G0, options, scenario, implementation, progress,
                                    simulate_batch)
         if sweep.chosen is None:
@@ -239,22 +238,6 @@ def design(plant: Plant, options: DesignOptions, *, certify_result: Any = None,
                         guarantee=guarantee, dc_gain_increase=lmi.dc_gain_increase, omega_method=method,
                         scenario=scenario,
                         warnings=tuple(warnings), notes=tuple(notes), frd_tuning=frd_tuning, timings_s=timings)
-
-
-def _without_final_edge(scenario, fs: float):
-    """The scenario without an input edge on its very last sample (the paper's 0.2 s pulse train
-    ends on one): a one-sample segment says nothing about settling but would count as unsettled."""
-    from dataclasses import replace
-
-    from ..sim.discrete import sample_times
-
-    t = sample_times(scenario, fs)
-    if t.size < 3:
-        return scenario
-    w = scenario.input_at(t[-2:], 1)
-    if w[0, 0] != w[1, 0]:
-        return replace(scenario, duration_s=float(t[-1] - 0.5 / fs))
-    return scenario
 
 
 def _time_domain_sweep(plant: Plant, ctype: str, lmi: LmiResult, G0: np.ndarray, options: DesignOptions,
@@ -291,17 +274,16 @@ def _time_domain_sweep(plant: Plant, ctype: str, lmi: LmiResult, G0: np.ndarray,
             if f not in cache:
                 cache[f] = np.asarray(lmi.with_fraction(G0, f).k_h, float)
             return cache[f]
-    scen = _without_final_edge(scenario, float(implementation.sample_rate_hz))
     if simulate_batch is None:
         from ..sim.batch import sweep as batch_sweep
 
         def simulate_batch(K: np.ndarray, W: np.ndarray) -> Any:
-            return batch_sweep(ss, ctype, K, W, scen, implementation)
-    ol = open_loop_metrics(plant, scen, implementation)
+            return batch_sweep(ss, ctype, K, W, scenario, implementation)
+    ol = open_loop_metrics(plant, scenario, implementation)
     context = {"scenario": scenario.to_dict(), "first_resonance_rad_s": list(ref),
                "grid_center_rad_s": list(np.asarray(lmi.k_h, float) * ref),
                "implementation": {"sample_rate_hz": implementation.sample_rate_hz,
-                                  "delay_samples": implementation.delay_samples}}
+                                  "delay_samples": implementation.delay}}
     return run_sweep(ctrl_type=ctype, gains_for=gains_for, grid=grid, fractions=fractions, metric=options.metric,
                      weights=options.weights, max_overshoot=options.max_overshoot,
                      refine_rounds=options.refine_rounds, simulate_batch=simulate_batch, open_loop=ol,

@@ -154,7 +154,7 @@ def controller_yaml(result: DesignResult, *, tool_version: str = "") -> str:
     }
     if c.implementation is not None:
         imp = c.implementation
-        data["implementation"] = {"sample_rate_hz": imp.sample_rate_hz, "delay_samples": imp.delay_samples,
+        data["implementation"] = {"sample_rate_hz": imp.sample_rate_hz, "delay_samples": imp.delay,
                                   "output_limit": list(imp.output_limit) if imp.output_limit else None}
     data["design"] = design
     head = "# Written by `higs design`. The stability statement below is the tool's, with its reasons\n" \

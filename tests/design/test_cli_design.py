@@ -79,3 +79,13 @@ def test_bad_options_exit_2(args):
 def test_infeasible_margin_exit_1():
     res = invoke(MEMS_FILE, "--min-gain", "0.9", "--margin", "0.5", "-q")
     assert res.exit_code == 1 and "infeasible" in res.output
+
+
+def test_readme_main_job_compares_with_the_paper(tmp_path):
+    # `higs design plants/mems_2dof.yaml --report DIR` finds configs/mems_2dof_paper.yaml by itself
+    res = invoke(MEMS_FILE, "--report", tmp_path / "r", "-q")
+    assert res.exit_code == 0, res.output
+    data = json.loads((tmp_path / "r" / "design.json").read_text())
+    cmp = data["comparison"]
+    assert cmp["reference"]["k_h"] == [0.5617, 0.6003]
+    assert cmp["worst_settling_s"]["designed"] <= cmp["worst_settling_s"]["reference"]
