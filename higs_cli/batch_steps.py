@@ -134,13 +134,14 @@ def step_simulate(plant: Plant, context: dict) -> dict:
         raise StepSkipped("no controller: add the design step (--steps certify,design,simulate)")
     if plant.ss is None:
         raise StepSkipped("FRD-only plant: no model to simulate")
-    from .design import DesignOptions
-    from .design.core import sweep_implementation
     from .sim import simulate
+    from .sim.scenarios import Scenario
 
-    options = DesignOptions()
-    impl, _ = sweep_implementation(plant, options)
-    res = simulate(plant, res_d.controller, options.scenario, engine="discrete", implementation=impl)
+    # the scenario and sampling the design actually scored (slow plants get a slowed pulse train,
+    # plants without a sample rate get the rate the design chose and wrote into the controller)
+    scenario = res_d.scenario if res_d.scenario is not None else Scenario()
+    res = simulate(plant, res_d.controller, scenario, engine="discrete",
+                   implementation=res_d.controller.implementation)
     context["simulate"] = res
 
     def per_output(which: str, key: str) -> list[float | None]:

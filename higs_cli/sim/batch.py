@@ -9,6 +9,8 @@ storing trajectories. Memory is O(runs x segments x outputs).
 
 from __future__ import annotations
 
+import os
+
 from dataclasses import dataclass
 from typing import Any
 
@@ -73,10 +75,8 @@ def sweep(ss: StateSpace, ctrl_type: str, k_h: np.ndarray, omega_h: np.ndarray, 
     Parameters
     ----------
     ctrl_type : {"higs", "multi_higs", "cascade_higs"}
-    threads : numba threads (default: numba's default, all cores).
+    threads : worker threads (default: all cores).
     """
-    import numba
-
     from ..controller import Controller
     from . import kernels_batch as kb
     from .discrete import loop_arrays
@@ -123,19 +123,10 @@ def sweep(ss: StateSpace, ctrl_type: str, k_h: np.ndarray, omega_h: np.ndarray, 
     o = {name: np.zeros((Rp, p)) for name in ("settle", "over", "iae", "peak")}
     o_div = np.zeros(Rp, np.bool_)
     o_settled = np.ones((Rp, p), np.bool_)
-    old = numba.get_num_threads()
-    if threads is not None:
-        numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
-    try:
-        C = np.ascontiguousarray(ss.C, float)
-        outs = (o["settle"], o["over"], o["iae"], o["peak"], o_div, o_settled)
-        if ctype == 1 and (ss.n_states, ss.n_inputs, p) == (4, 2, 2) and delay == 0:
-            kb.sweep_kernel_n4m2(Ad, Bd, C, bw, K, TOm, limit, x0, seg, lev, band, sgn, ybound, T, *outs, lanes)
-        else:
-            kb.sweep_kernel(Ad, Bd, C, bw, ctype, K, TOm, delay, limit, x0, seg, lev, band, sgn, ybound, T, *outs,
-                            lanes)
-    finally:
-        numba.set_num_threads(old)
+    n_threads = (os.cpu_count() or 1) if threads is None else max(1, int(threads))
+    C = np.ascontiguousarray(ss.C, float)
+    kb.run_sweep(Ad, Bd, C, bw, ctype, K, TOm, delay, limit, x0, seg, lev, band, sgn, ybound, T,
+                 o["settle"], o["over"], o["iae"], o["peak"], o_div, o_settled, lanes, n_threads)
     div = o_div[:R]
     measured = band[:R].max(axis=1) >= 0  # (R, p): some edge measured
     def clean(a, mask=None):

@@ -134,7 +134,6 @@ def _python_control_rate(ss, ctrl, imp, steps: int = 2000) -> float | None:
 def run_benchmark(*, repeats: int = 7, runs: int = 256, measure_rss: bool = True,
                   threads: int | None = None, progress: Callable[[str], None] | None = None) -> BenchResult:
     """Measure the figures listed in the module docstring."""
-    import numba
 
     from . import kernels
     from .batch import sweep
@@ -185,7 +184,7 @@ def run_benchmark(*, repeats: int = 7, runs: int = 256, measure_rss: bool = True
     return BenchResult(
         single_steps_per_s=single_rate, single_run_wall_s=t_wall,
         batch_sim_steps_per_s=res.sim_steps / t_batch, batch_runs=runs, batch_steps_per_run=res.steps,
-        batch_threads=int(threads or numba.get_num_threads()), batch_peak_rss_mb=rss,
+        batch_threads=int(threads or os.cpu_count() or 1), batch_peak_rss_mb=rss,
         python_control_steps_per_s=pc, speedup_vs_python_control=(single_rate / pc if pc else None),
         repeats=repeats, cpu_count=os.cpu_count() or 1, load_average_1min=load,
         targets={"single_steps_per_s": 5e7, "batch_sim_steps_per_s": 2e8, "batch_peak_rss_mb": 200.0})

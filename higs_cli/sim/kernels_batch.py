@@ -2,7 +2,7 @@
 
 Runs are grouped in chunks of ``lanes`` runs (:func:`lanes_for`); a chunk's runs advance in lock
 step with the lane index innermost, so the compiler vectorizes across runs (one run is a serial
-dependency chain; many independent runs are not). ``prange`` spreads the chunks over the threads. No trajectory is stored:
+dependency chain; many independent runs are not). A thread pool spreads the chunks over the cores (the kernels release the GIL). No trajectory is stored:
 per segment (between input edges) the kernel tracks the last sample outside the 2 % band around
 the segment's settled level, the overshoot past it, and the integral of |y - level|.
 The update equations per run are those of :mod:`higs_cli.sim.kernels` (summation order may differ,
@@ -12,7 +12,7 @@ so results agree with single runs to round-off; the tests compare them).
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 LANES = 32          # lanes per chunk for large sweeps (wider amortizes the per-sample loop cost)
 LANES_SMALL = 8     # for sweeps of fewer than 4 * LANES runs (less padding)
@@ -23,7 +23,7 @@ def lanes_for(runs: int) -> int:
     return LANES if runs >= 4 * LANES else LANES_SMALL
 
 
-@njit(cache=True, fastmath={"contract"})
+@njit(cache=True, nogil=True, fastmath={"contract"})
 def _chunk(Ad, Bd, C, bw, ctype, K, TOm, delay, limit, x0, seg, lev, band, sgn, ybound, T,
            o_settle, o_over, o_iae, o_peak, o_div, o_settled):
     """One chunk of L runs (K, TOm: (c, L); lev/band/sgn: (S, p, L); outputs per lane).
@@ -175,26 +175,7 @@ def _chunk(Ad, Bd, C, bw, ctype, K, TOm, delay, limit, x0, seg, lev, band, sgn, 
             o_settled[l, i] = settled[i, l]
 
 
-@njit(cache=True, parallel=True)
-def sweep_kernel(Ad, Bd, C, bw, ctype, K, TOm, delay, limit, x0, seg, lev, band, sgn, ybound, T,
-                 o_settle, o_over, o_iae, o_peak, o_div, o_settled, lanes):
-    """All runs: K, TOm (R, c); lev, band, sgn (R, S, p); R a multiple of ``lanes``."""
-    R = K.shape[0]
-    nch = R // lanes
-    for ch in prange(nch):
-        r0 = ch * lanes
-        r1 = r0 + lanes
-        _chunk(Ad, Bd, C, bw, ctype,
-               np.ascontiguousarray(K[r0:r1].T), np.ascontiguousarray(TOm[r0:r1].T),
-               delay, limit, x0, seg,
-               np.ascontiguousarray(lev[r0:r1].transpose(1, 2, 0)),
-               np.ascontiguousarray(band[r0:r1].transpose(1, 2, 0)),
-               np.ascontiguousarray(sgn[r0:r1].transpose(1, 2, 0)), ybound, T,
-               o_settle[r0:r1], o_over[r0:r1], o_iae[r0:r1], o_peak[r0:r1], o_div[r0:r1],
-               o_settled[r0:r1])
-
-
-@njit(cache=True, fastmath={"contract"})
+@njit(cache=True, nogil=True, fastmath={"contract"})
 def _chunk_n4m2(Ad, Bd, C, bw, K, TOm, limit, x0, seg, lev, band, sgn, ybound, T,
                 o_settle, o_over, o_iae, o_peak, o_div, o_settled):
     """:func:`_chunk` specialized to 4 states, 2 channels, multi-HIGS, no delay.
@@ -308,19 +289,37 @@ def _chunk_n4m2(Ad, Bd, C, bw, K, TOm, limit, x0, seg, lev, band, sgn, ybound, T
             o_settled[l, i] = settled[i, l]
 
 
-@njit(cache=True, parallel=True)
-def sweep_kernel_n4m2(Ad, Bd, C, bw, K, TOm, limit, x0, seg, lev, band, sgn, ybound, T,
-                      o_settle, o_over, o_iae, o_peak, o_div, o_settled, lanes):
-    """:func:`sweep_kernel` for 4 states, 2 channels, multi-HIGS, no delay."""
-    R = K.shape[0]
-    nch = R // lanes
-    for ch in prange(nch):
-        r0 = ch * lanes
-        r1 = r0 + lanes
-        _chunk_n4m2(Ad, Bd, C, bw, np.ascontiguousarray(K[r0:r1].T), np.ascontiguousarray(TOm[r0:r1].T),
-                    limit, x0, seg,
-                    np.ascontiguousarray(lev[r0:r1].transpose(1, 2, 0)),
-                    np.ascontiguousarray(band[r0:r1].transpose(1, 2, 0)),
-                    np.ascontiguousarray(sgn[r0:r1].transpose(1, 2, 0)), ybound, T,
-                    o_settle[r0:r1], o_over[r0:r1], o_iae[r0:r1], o_peak[r0:r1], o_div[r0:r1],
-                    o_settled[r0:r1])
+def run_sweep(Ad, Bd, C, bw, ctype, K, TOm, delay, limit, x0, seg, lev, band, sgn, ybound, T,
+              o_settle, o_over, o_iae, o_peak, o_div, o_settled, lanes, threads):
+    """All runs: K, TOm (R, c); lev, band, sgn (R, S, p); R a multiple of ``lanes``.
+
+    The chunk kernels release the GIL (``nogil``), so a plain thread pool spreads the chunks over
+    the cores. This replaces a ``parallel=True``/``prange`` kernel: same speed, but it compiles in
+    a fraction of the time, which is what a first `higs design` after install waits for.
+    ``ctype == 1`` with 4 states, 2 channels and no delay takes the specialized chunk kernel.
+    """
+    from concurrent.futures import ThreadPoolExecutor
+
+    fast = ctype == 1 and Ad.shape[0] == 4 and Bd.shape[1] == 2 and C.shape[0] == 2 and delay == 0
+
+    def chunk(ch):
+        r0, r1 = ch * lanes, (ch + 1) * lanes
+        Kc = np.ascontiguousarray(K[r0:r1].T)
+        Tc = np.ascontiguousarray(TOm[r0:r1].T)
+        lv = np.ascontiguousarray(lev[r0:r1].transpose(1, 2, 0))
+        bd = np.ascontiguousarray(band[r0:r1].transpose(1, 2, 0))
+        sg = np.ascontiguousarray(sgn[r0:r1].transpose(1, 2, 0))
+        outs = (o_settle[r0:r1], o_over[r0:r1], o_iae[r0:r1], o_peak[r0:r1], o_div[r0:r1], o_settled[r0:r1])
+        if fast:
+            _chunk_n4m2(Ad, Bd, C, bw, Kc, Tc, limit, x0, seg, lv, bd, sg, ybound, T, *outs)
+        else:
+            _chunk(Ad, Bd, C, bw, ctype, Kc, Tc, delay, limit, x0, seg, lv, bd, sg, ybound, T, *outs)
+
+    nch = K.shape[0] // lanes
+    workers = max(1, min(int(threads), nch))
+    if workers == 1:
+        for ch in range(nch):
+            chunk(ch)
+        return
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        list(pool.map(chunk, range(nch)))
