@@ -130,7 +130,8 @@ def _check_depth(obj: Any, src: str, depth: int = 0, seen: set[int] | None = Non
 def check_keys(mapping: dict, allowed: tuple[str, ...], src: str, where: str) -> None:
     for key in mapping:
         if not isinstance(key, str) or key not in allowed:
-            hint = difflib.get_close_matches(str(key), allowed, n=1, cutoff=0.6)
+            same_case = [a for a in allowed if a.lower() == str(key).lower()]
+            hint = same_case or difflib.get_close_matches(str(key), allowed, n=1, cutoff=0.6)
             field = f"{where}.{key}" if where else str(key)
             msg = f"unknown key (did you mean '{hint[0]}'?)" if hint else \
                 f"unknown key; expected one of: {', '.join(allowed)}"
@@ -362,6 +363,8 @@ def load_controller(path: str | os.PathLike) -> Controller:
 
 
 def parse_controller(data: dict, src: str) -> Controller:
+    if "controller" not in data and ("state_space" in data or "frd" in data):
+        raise InputError(src, "controller", "missing: this looks like a plant file, not a controller file")
     check_keys(data, CONTROLLER_FILE_KEYS, src, "")
     if "controller" not in data:
         raise InputError(src, "controller", "missing required block (type, k_h, omega_h)")

@@ -33,6 +33,7 @@ def test_scalar_values_are_accepted_for_a_single_higs(tmp_path):
     [
         ("k_h: 1\n", "k_h", "unknown key"),
         ("name: x\n", "controller", "missing"),
+        ("name: x\nstate_space: {A: [[-1]], B: [[1]], C: [[1]]}\n", "controller", "looks like a plant file"),
         ("controller: [1]\n", "controller", "mapping"),
         ("controller: {type: multi_higs, k_h: [1]}\n", "controller.omega_h", "missing"),
         ("controller: {type: multihigs, k_h: [1], omega_h: [1]}\n", "controller.type", "did you mean 'multi_higs'"),

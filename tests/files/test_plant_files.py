@@ -54,6 +54,7 @@ def test_good_file_loads_with_zero_D(tmp_path):
         ("", "top level", "mapping"),
         ("name: x\nstate_space: {A: [[1]], B: [[1]], C: [[1]]}\nstate_spce: 1\n", "state_spce", "did you mean 'state_space'"),
         ("name: x\nstate_space: {A: [[1]], B: [[1]], C: [[1]], E: [[1]]}\n", "state_space.E", "unknown key"),
+        ("name: x\nstate_space: {A: [[1]], B: [[1]], c: [[1]]}\n", "state_space.c", "did you mean 'C'"),
         ("state_space: {A: [[1]], B: [[1]], C: [[1]]}\n", "name", "missing"),
         ("name: x\n", "state_space", "needs state_space, frd"),
         ("name: x\nstate_space: {A: [[1]], C: [[1]]}\n", "state_space.B", "missing"),
