@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 from pathlib import Path
 
@@ -11,9 +10,6 @@ from batch_helpers import strip_volatile  # noqa: E402  (on sys.path via conftes
 
 from higs_cli.batch import HOOK_ENV, BatchOptions, discover, make_tasks, read_results, run_batch
 
-distributed = pytest.importorskip("distributed")
-HAVE_NI = importlib.util.find_spec("higs_cli.ni") is not None and \
-    importlib.util.find_spec("higs_cli.ni.certify") is not None
 
 
 @pytest.fixture(scope="module")
@@ -27,7 +23,7 @@ def cluster():
 
 def test_dask_equals_local(cluster, lib_with_bad, tmp_path):
     files = discover([str(lib_with_bad)])
-    steps = ("load", "certify") if HAVE_NI else ("load",)
+    steps = ("load", "certify")
     local = run_batch(files, BatchOptions(steps=steps, jobs=2, results_path=str(tmp_path / "l.jsonl")))
     dask = run_batch(files, BatchOptions(steps=steps, scheduler=cluster.scheduler_address,
                                          results_path=str(tmp_path / "d.jsonl")))

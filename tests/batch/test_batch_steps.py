@@ -11,8 +11,6 @@ from batch_helpers import PLANTS  # noqa: E402  (on sys.path via conftest)
 from higs_cli.batch import file_hash
 from higs_cli.batch_run import Task, run_plant
 
-pytest.importorskip("higs_cli.ni")
-
 
 def _run(path: Path, steps: tuple[str, ...]) -> dict:
     return run_plant(Task(0, str(path), str(path.resolve()), file_hash(path), steps))
@@ -52,7 +50,6 @@ def test_design_skipped_for_not_ni_and_simulate_follows():
 def test_mems_design_then_simulate_confirms_the_sweep():
     """The simulate step (discrete engine) reproduces the design sweep's chosen settling times and
     overshoot (numba batch kernel): two implementations agree; K_h satisfies the paper's LMI."""
-    pytest.importorskip("higs_cli.design")
     rec = _run(PLANTS / "mems_2dof.yaml", ("certify", "design", "simulate"))
     assert rec["status"] == "pass", rec["error"]
     d, s = rec["steps"]["design"]["numbers"], rec["steps"]["simulate"]["numbers"]

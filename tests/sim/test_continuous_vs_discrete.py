@@ -16,7 +16,7 @@ from higs_cli.plant import Implementation, StateSpace
 from higs_cli.sim.continuous import simulate_continuous
 from higs_cli.sim.scenarios import Scenario
 
-discrete = pytest.importorskip("higs_cli.sim.discrete")
+from higs_cli.sim import discrete  # noqa: E402
 
 
 def _imp(fs):
