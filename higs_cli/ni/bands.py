@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..plant import StateSpace
-from .result import ViolationBand
+from .result import ViolationBand, true_runs
 
 _EPS = np.finfo(float).eps
 
@@ -209,15 +209,8 @@ def scan_bands(ss: StateSpace, poles: np.ndarray, candidates: np.ndarray, *, per
     om, fmin, tol, lamv = om[ok], fmin[ok], tol[ok], lamv[ok]
     neg = fmin < -tol
     bands, crossings = [], []
-    i = 0
     K = om.size
-    while i < K:
-        if not neg[i]:
-            i += 1
-            continue
-        j = i
-        while j + 1 < K and neg[j + 1]:
-            j += 1
+    for i, j in true_runs(neg):
         lo = 0.0 if i == 0 else _refine_root(ev, om[i - 1], om[i])
         hi = None if j == K - 1 else _refine_root(ev, om[j], om[j + 1])
         if i > 0:
@@ -229,7 +222,6 @@ def scan_bands(ss: StateSpace, poles: np.ndarray, candidates: np.ndarray, *, per
         b = om[min(k + 1, K - 1)]
         w_at, worst = _refine_worst(ev, a, b, om[k]) if 0 < k < K - 1 else (om[k], fmin[k])
         bands.append(ViolationBand(float(lo), None if hi is None else float(hi), float(worst), float(w_at), ""))
-        i = j + 1
     # SNI: interior minimum relative to the size of H; and candidates where H is singular
     sizes = np.maximum(np.abs(lamv).max(axis=1), 1e-300)
     rel = fmin / sizes

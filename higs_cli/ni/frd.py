@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 
 from ..plant import FrequencyData, StateSpace
-from .result import ViolationBand
+from .result import ViolationBand, true_runs
 
 _EPS = np.finfo(float).eps
 
@@ -31,15 +31,8 @@ def frd_analysis(frd: FrequencyData, ss: StateSpace | None = None) -> tuple[dict
     lam, tol = frd_lambda(frd)
     neg = lam < -tol
     bands = []
-    i, K = 0, w.size
-    while i < K:
-        if not neg[i]:
-            i += 1
-            continue
-        j = i
-        while j + 1 < K and neg[j + 1]:
-            j += 1
-
+    K = w.size
+    for i, j in true_runs(neg):
         def cross(a: int, b: int) -> float:  # linear interpolation of the zero between points a, b
             fa, fb = lam[a], lam[b]
             return float(w[a] + (w[b] - w[a]) * fa / (fa - fb)) if fa != fb else float(w[a])
@@ -54,7 +47,6 @@ def frd_analysis(frd: FrequencyData, ss: StateSpace | None = None) -> tuple[dict
             edge.append("continues to the highest measured frequency (spillover?)")
         cause = "measured data" + (": " + "; ".join(edge) if edge else "")
         bands.append(ViolationBand(lo, hi, float(lam[k]), float(w[k]), cause, "frd"))
-        i = j + 1
     info: dict[str, Any] = {
         "scope": f"measured band only: {w[0]:.6g} .. {w[-1]:.6g} rad/s ({w.size} points)",
         "omega_min_rad_s": float(w[0]), "omega_max_rad_s": float(w[-1]), "points": int(w.size),

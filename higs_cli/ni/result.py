@@ -120,3 +120,18 @@ class CertifyResult:
                 "certificate": self.nearby_certificate.to_dict() if self.nearby_certificate else None},
             "frd": self.frd, "notes": list(self.notes), "timings_s": dict(self.timings_s),
         }
+
+
+def true_runs(mask) -> list[tuple[int, int]]:
+    """Index ranges ``(i, j)`` (inclusive) of the maximal runs of True in a boolean sequence."""
+    runs, i, K = [], 0, len(mask)
+    while i < K:
+        if not mask[i]:
+            i += 1
+            continue
+        j = i
+        while j + 1 < K and mask[j + 1]:
+            j += 1
+        runs.append((i, j))
+        i = j + 1
+    return runs
