@@ -229,6 +229,13 @@ def _summary(result, comparison, out, report) -> None:
                         for r, v in sw.robustness.items())
         con.print(f"omega_h sweep: {sw.n_runs} runs ({', '.join(f'{n} {r}' for r, n in rej.items()) or 'none rejected'}), "
                   f"metric {sw.metric}: chosen {score(ch['score'])}" + (f" ({rob})" if rob else ""))
+    if result.small_gain:
+        from ..design.small_gain import NOTE, describe
+
+        con.print("small-gain check on certify's violation bands (one line per band):")
+        for b in result.small_gain:
+            con.print(f"  [{'green' if b.below_one else 'yellow'}]{describe(b)}[/]", highlight=False, soft_wrap=True)
+        con.print(f"[dim]note: {NOTE}[/]")
     for n in result.notes:
         con.print(f"[dim]note: {n}[/]")
     if comparison is not None:

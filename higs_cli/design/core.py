@@ -18,6 +18,7 @@ from ..plant import Implementation, Plant
 from .lmi import LmiResult, solve_gains
 from .options import DesignOptions
 from .resonance import default_grid, first_resonance
+from .small_gain import higs_gain_bound, small_gain_bands
 from .result import DesignResult, SweepOutcome
 from .sweep import Progress, run_sweep
 
@@ -229,6 +230,9 @@ def design(plant: Plant, options: DesignOptions, *, certify_result: Any = None,
     ctrl = Controller(type=ctype, k_h=tuple(lmi.k_h), omega_h=omega, implementation=implementation,
                       name=f"{plant.name}_higs_design",
                       extra={"certify_verdict": verdict, "guarantee": guarantee})
+    # mixed NI/small-gain heuristic where certify found the plant not NI (THEORY.md 3)
+    small_gain = small_gain_bands(plant, getattr(certify_result, "violation_bands", ()) or (),
+                                  higs_gain_bound(ctype, lmi.k_h))
     if math.isfinite(options.max_dc_gain_increase):
         notes.append(f"DC gain from an input disturbance rises by up to {lmi.dc_gain_increase:.3g}x in gain mode "
                      f"(bound {options.max_dc_gain_increase:g}x, --max-dc-gain-increase)")
@@ -237,7 +241,8 @@ def design(plant: Plant, options: DesignOptions, *, certify_result: Any = None,
     return DesignResult(plant=plant.name, controller=ctrl, lmi=lmi, sweep=sweep, certify_verdict=verdict,
                         guarantee=guarantee, dc_gain_increase=lmi.dc_gain_increase, omega_method=method,
                         scenario=scenario,
-                        warnings=tuple(warnings), notes=tuple(notes), frd_tuning=frd_tuning, timings_s=timings)
+                        warnings=tuple(warnings), notes=tuple(notes), frd_tuning=frd_tuning, timings_s=timings,
+                        small_gain=small_gain)
 
 
 def _time_domain_sweep(plant: Plant, ctype: str, lmi: LmiResult, G0: np.ndarray, options: DesignOptions,

@@ -10,6 +10,7 @@ import numpy as np
 
 from ..controller import Controller
 from .lmi import LmiResult
+from .small_gain import NOTE as SMALL_GAIN_NOTE, SmallGainBand
 
 GUARANTEES = {
     "theorem": "asymptotic stability guaranteed (K_h^-1 - G(0) > 0 on a certified NI plant)",
@@ -94,6 +95,7 @@ class DesignResult:
     frd_tuning: Any = None
     scenario: Any = None             # the Scenario the sweep scored (None without a sweep)
     timings_s: dict[str, float] = field(default_factory=dict)
+    small_gain: tuple[SmallGainBand, ...] = ()   # one per certify violation band (heuristic)
 
     @property
     def guarantee_text(self) -> str:
@@ -114,6 +116,7 @@ class DesignResult:
             "scenario": self.scenario.to_dict() if self.scenario is not None else None,
             "frd_tuning": self.frd_tuning.to_dict() if hasattr(self.frd_tuning, "to_dict") else self.frd_tuning,
             "warnings": list(self.warnings), "notes": list(self.notes), "timings_s": dict(self.timings_s),
+            "small_gain": {"note": SMALL_GAIN_NOTE, "bands": [b.to_dict() for b in self.small_gain]},
         }
 
 

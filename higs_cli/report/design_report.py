@@ -170,6 +170,17 @@ def narrative(plant: Any, result: Any, comparison: Any | None) -> list[tuple[str
         elif comparison.reference_error:
             txt += f"; the reference failed: {comparison.reference_error}"
         out.append(("Comparison", txt + "."))
+    sg = getattr(result, "small_gain", ())
+    if sg:
+        from ..design.small_gain import NOTE, describe
+
+        ok = all(b.below_one for b in sg)
+        lines = [describe(b) for b in sg]
+        out.append(("Small-gain check on the violation bands",
+                    f"certify found {len(sg)} band(s) where the plant is not NI, so the NI argument says nothing "
+                    f"there; the HIGS sector bounds its gain by k_max, and k_max sup sigma_max(G(jw)) over each band "
+                    f"is {'below' if ok else 'NOT below'} one ({NOTE}). "
+                    + " ".join(f"{t[:1].upper()}{t[1:]}." for t in lines)))
     if result.warnings:
         out.append(("Warnings", "\n".join(f"- {w}" for w in result.warnings)))
     if result.notes:
