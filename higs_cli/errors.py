@@ -11,6 +11,11 @@ EXIT_NEGATIVE = 1
 EXIT_BAD_INPUT = 2
 
 
+def one_line(text: str) -> str:
+    """Escape line breaks and other control characters: an error message stays one line."""
+    return "".join(ch if ch.isprintable() or ch == " " else repr(ch)[1:-1] for ch in str(text))
+
+
 class HigsError(Exception):
     """Base class of all errors the CLI reports as one line."""
 
@@ -33,11 +38,11 @@ class InputError(HigsError):
     exit_code = EXIT_BAD_INPUT
 
     def __init__(self, source: str, field: str, expected: str):
-        self.source = str(source)
-        self.field = field
-        self.expected = expected
-        where = f"{self.source}: {field}: " if field else f"{self.source}: "
-        super().__init__(where + expected)
+        self.source = one_line(source)
+        self.field = one_line(field)
+        self.expected = one_line(expected)
+        where = f"{self.source}: {self.field}: " if field else f"{self.source}: "
+        super().__init__(where + self.expected)
 
 
 class NegativeResult(HigsError):

@@ -25,7 +25,9 @@ def stdout_console():
 
 def fail(message: str, code: int) -> None:
     """Print one line to stderr and exit with ``code``."""
-    sys.stderr.write(f"higs: {message}\n")
+    from ..errors import one_line
+
+    sys.stderr.write(f"higs: {one_line(message)}\n")
     raise typer.Exit(code)
 
 

@@ -229,3 +229,9 @@ def test_frd_shape_must_match_model(tmp_path):
     np.savez(tmp_path / "d.npz", frequency=f, response=np.ones((5, 2, 2)))
     p = write(tmp_path, "name: x\nstate_space: {A: [[-1]], B: [[1]], C: [[1]]}\nfrd: {file: d.npz}\n")
     expect_error(p, "frd.file", "model is 1x1")
+
+
+def test_error_messages_stay_on_one_line_with_control_characters_in_keys(tmp_path):
+    p = write(tmp_path, '"a\\nb\\tc": 1\nname: x\n')
+    err = expect_error(p, "a\\nb\\tc", "unknown key")
+    assert "\n" not in str(err) and "\t" not in str(err)
