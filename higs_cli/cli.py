@@ -50,9 +50,7 @@ register_all(app)
 def main() -> None:
     """Console entry point: run the app, map usage errors to exit code 2."""
     try:
-        app(standalone_mode=True)
-    except SystemExit as exc:  # typer/click already printed; keep their code (usage = 2)
-        raise
+        app(standalone_mode=True)  # click prints usage errors itself and exits with 2
     except KeyboardInterrupt:
         sys.stderr.write("higs: interrupted\n")
         sys.exit(130)

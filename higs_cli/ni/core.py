@@ -133,7 +133,6 @@ def certify_ss(ss: StateSpace, *, want_lmi: bool = True) -> dict:
     strict = False
     strict_detail = ""
     if is_ni and scan is not None:
-        sizes = np.abs(scan.lam_min_eval)
         # strictness is judged where the modes are; the ends (w -> 0, w -> inf) always tend to 0
         nzp = np.abs(st.poles)[np.abs(st.poles) > 0]
         lo_s, hi_s = (0.1 * nzp.min(), 10 * nzp.max()) if nzp.size else (0.0, np.inf)

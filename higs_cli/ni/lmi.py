@@ -121,7 +121,6 @@ def pr_problem(Ah, Bh, Ch, mags, blocks, *, margin: float = 0.0, hurwitz: bool =
     if N.shape[1]:
         # vec(P B N) = ((B N)^T kron I) vec(P); rows normalized by the mode's size
         BN, AN = Bh @ N, ACt @ N
-        rows = _block_rows(AN, blocks)
         # (BN)^T P (BN) is symmetric, so k(k-1)/2 of these equations are redundant, and a
         # rank-deficient equality block makes the interior-point KKT system singular. Split the
         # rows with an orthogonal basis [U1 U2] of R^n, U1 spanning range(BN): keep all of
@@ -243,8 +242,6 @@ def certify_lmi(ss: StateSpace, co: Coordinates) -> Certificate:
        otherwise the Xiong-form LMI is solved directly. The Xiong Y is returned when verified.
     3. Poles at the origin: the generalized certificate P (Mabrok et al. 2014) is returned.
     """
-    import cvxpy as cp
-
     t0 = time.perf_counter()
     n = ss.n_states
     Ah, Bh, Ch = co.transform(ss.A, ss.B, ss.C)

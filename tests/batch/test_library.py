@@ -98,15 +98,6 @@ def test_expectation_agrees_with_physics(path):
             assert abs(re.max()) < 1e-12 * scale and verdict == "ni"
 
 
-def _have_certify() -> bool:
-    try:
-        from higs_cli.ni import certify  # noqa: F401
-    except ImportError:
-        return False
-    return True
-
-
-@pytest.mark.skipif(not _have_certify(), reason="higs_cli.ni.certify not built yet")
 def test_ci_run_on_library_passes_and_junit_validates(tmp_path):
     """The CI command: `higs batch plants/ --jobs 2 --junit report.xml` exits 0."""
     junit, out = tmp_path / "report.xml", tmp_path / "out.json"
