@@ -32,7 +32,7 @@ class PeakRow:
     closed_loop_peak_hz: float
     closed_loop_peak_db: float
     reduction_db: float
-    open_loop_dc_db: float
+    open_loop_dc_db: float      # at the lowest evaluated frequency (FRD data have no DC point)
     closed_loop_dc_db: float
 
     def to_dict(self) -> dict[str, Any]:

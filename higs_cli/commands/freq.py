@@ -82,7 +82,7 @@ def _render(result) -> None:
     if not con.is_terminal:  # piped or captured: do not squeeze the columns into 80 characters
         con.width = max(con.width, 120)
     table = Table(title=f"{result.plant}: resonance peaks, open loop vs DF closed loop ({result.df_kind})")
-    cols = ("source", "ch", "OL peak dB", "at Hz", "CL peak dB", "at Hz", "reduction dB", "DC OL/CL dB")
+    cols = ("source", "ch", "OL peak dB", "at Hz", "CL peak dB", "at Hz", "reduction dB", "low-f OL/CL dB")
     for col in cols:
         table.add_column(col, justify="left" if col in ("source", "ch") else "right")
     for r in result.responses:

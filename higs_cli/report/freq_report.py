@@ -153,7 +153,7 @@ def eigenloci_figure(result: Any):
 
 def peak_lines(result: Any) -> list[str]:
     """Markdown table of the resonance peaks and the eigenloci check."""
-    lines = ["| source | channel | open-loop peak | closed-loop peak | reduction | DC open / closed |",
+    lines = ["| source | channel | open-loop peak | closed-loop peak | reduction | lowest-frequency gain, open / closed |",
              "|---|---|---|---|---|---|"]
     for r in result.responses:
         for p in r.peaks:
@@ -222,7 +222,7 @@ def _img(png: bytes, alt: str) -> str:
 
 def _html_table(result: Any) -> str:
     rows = ["<table><tr><th>source</th><th>channel</th><th>open-loop peak</th><th>closed-loop peak</th>"
-            "<th>reduction</th><th>DC open / closed</th></tr>"]
+            "<th>reduction</th><th>lowest-frequency gain, open / closed</th></tr>"]
     for r in result.responses:
         for p in r.peaks:
             rows.append(f"<tr><td>{r.source}</td><td>{html.escape(p.channel)}</td>"
