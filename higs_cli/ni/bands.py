@@ -74,7 +74,9 @@ class Evaluator:
         if self.alt is not None:
             la, ta = self.alt.lam(omega)
             diff = np.abs(la[:, 0] - lam[:, 0])
-            tol = np.maximum(np.maximum(tol, ta), 8.0 * np.where(np.isfinite(diff), diff, np.inf))
+            # the alternative's own floor is not used: it is not invariant under a diagonal rescaling
+            # of a badly scaled realization; the disagreement of the two evaluations covers its error
+            tol = np.maximum(tol, 8.0 * np.where(np.isfinite(diff), diff, np.inf))
         return lam, tol
 
     def lam_min(self, w: float) -> float:
@@ -130,6 +132,64 @@ class BandScan:
     omega_eval: np.ndarray
     lam_min_eval: np.ndarray
     tol_eval: np.ndarray
+
+
+MP_MAX_STATES = 60  # 40-digit re-evaluation cost grows as n^3
+MP_MAX_POINTS = 8
+
+
+def lam_min_mp(ss: StateSpace, w: float, dps: int = 40) -> tuple[float, float]:
+    """(lambda_min of j(G - G^*) at w, the size ||C|| ||X|| + ||D|| it is relative to), with G
+    and the Hermitian part formed in ``dps``-digit arithmetic from the given matrices: the sign of
+    the data themselves, free of double-precision round-off."""
+    import mpmath as mp
+
+    p = ss.n_outputs
+    with mp.workdps(dps):
+        M = mp.mpc(0, w) * mp.eye(ss.n_states) - mp.matrix(ss.A.tolist())
+        X = mp.lu_solve(M, mp.matrix(ss.B.tolist())) if ss.n_inputs == 1 else None
+        if X is None:
+            X = mp.matrix(ss.n_states, ss.n_inputs)
+            for k in range(ss.n_inputs):
+                x = mp.lu_solve(M, mp.matrix(ss.B[:, k].tolist()))
+                for i in range(ss.n_states):
+                    X[i, k] = x[i]
+        G = mp.matrix(ss.C.tolist()) * X + mp.matrix(ss.D.tolist())
+        H = mp.matrix(p, p)
+        for a in range(p):
+            for b in range(p):
+                H[a, b] = mp.mpc(0, 1) * (G[a, b] - mp.conj(G[b, a]))
+        ev = mp.eighe(H, eigvals_only=True)
+        lam = float(min(ev[i] for i in range(p)))
+        scale = float(mp.norm(X)) * float(np.linalg.norm(ss.C)) + float(np.linalg.norm(ss.D))
+    return lam, scale
+
+
+def _confirmed_negative(ss: StateSpace, om: np.ndarray, fmin: np.ndarray, tol: np.ndarray,
+                        ev: "Evaluator | None" = None) -> np.ndarray:
+    """Points where lambda_min is negative but inside the double-precision round-off level, re-decided
+    in 40-digit arithmetic (a violation of relative size 1e-11 is real for exact data, yet below the
+    estimated floor kappa eps ||C|| ||X||, kappa = 100 n). Only the most negative few are re-evaluated; a confirmed one is
+    marked, and the band it starts is then refined as usual. Without mpmath nothing is marked."""
+    out = np.zeros(om.size, bool)
+    idx = np.where((fmin < 0) & (fmin >= -tol))[0]
+    if idx.size and ev is not None and ev.alt is not None:
+        # cost filter only: round-off noise rarely has the same sign and size in both coordinates
+        la = ev.alt.lam(om[idx])[0][:, 0]
+        idx = idx[(la < 0) & (np.abs(la - fmin[idx]) <= 0.25 * np.abs(fmin[idx]))]
+    if idx.size == 0 or ss.n_states > MP_MAX_STATES:
+        return out
+    try:
+        import mpmath  # noqa: F401
+    except ImportError:
+        return out
+    for i in idx[np.argsort(fmin[idx] / tol[idx])][:MP_MAX_POINTS]:
+        v, scale = lam_min_mp(ss, float(om[i]))
+        # the 40-digit value is exact for the binary data; it counts as a violation only beyond
+        # what rounding the data themselves (entries moved by ~eps) could explain, ~eps ||C|| ||X||
+        if v < -8.0 * _EPS * scale:
+            out[i] = True
+    return out
 
 
 def _refine_root(ev: Evaluator, a: float, b: float) -> float:
@@ -208,6 +268,11 @@ def scan_bands(ss: StateSpace, poles: np.ndarray, candidates: np.ndarray, *, per
     ok = np.isfinite(fmin)
     om, fmin, tol, lamv = om[ok], fmin[ok], tol[ok], lamv[ok]
     neg = fmin < -tol
+    near_origin = np.abs(poles) <= 1e-12 * max(np.max(np.abs(poles), initial=0.0), 1e-300)
+    if not undamped and not np.any(near_origin):
+        # with lossless modes j(G - G*) vanishes identically in exact arithmetic wherever only they
+        # act, so round-off-level values there are noise of the data's rounding: not adjudicated
+        neg |= _confirmed_negative(alt if alt is not None else ss, om, fmin, tol, ev)
     bands, crossings = [], []
     K = om.size
     for i, j in true_runs(neg):

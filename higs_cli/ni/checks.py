@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..plant import StateSpace
+from .origin import origin_cluster
 from .result import Check
 
 _EPS = np.finfo(float).eps
@@ -19,6 +20,18 @@ _EPS = np.finfo(float).eps
 def _nullity(M: np.ndarray, tol: float) -> int:
     s = np.linalg.svd(M, compute_uv=False)
     return int(np.sum(s <= tol))
+
+
+def _origin(A, B, C, poles, tol_p, kappa):
+    """Origin poles judged in the exactly balanced original coordinates: the modal basis can be
+    nearly singular exactly there (a Jordan block), and balancing only rescales by powers of 2."""
+    from scipy.linalg import matrix_balance
+
+    _, (d, _p) = matrix_balance(A, permute=False, separate=True)
+    d = np.asarray(d, float)
+    Ab, Bb, Cb = A * d[None, :] / d[:, None], B / d[:, None], C * d[None, :]
+    base = kappa * _EPS * max(np.linalg.norm(Ab, 2), 1e-300)
+    return origin_cluster(Ab, Bb, Cb, poles, np.maximum(tol_p, base), base, kappa)
 
 
 @dataclass(frozen=True)
@@ -50,54 +63,69 @@ def structural_checks(ss: StateSpace, T: np.ndarray, Tinv: np.ndarray, blocks=()
     causes: list[str] = []
 
     # --- stability: Re(lambda) <= 0, imaginary-axis poles semisimple (origin: Jordan blocks <= 2)
+    # Round-off is judged per pole in the well-conditioned coordinates (Am = T^-1 A T, nearly
+    # normal, ||Am|| ~ max|lambda|), not with eps ||A||: in (q, dq/dt) coordinates ||A|| ~ w_max^2,
+    # and eps ||A|| would swallow the damping of every low mode of a plant spanning decades.
     poles = np.linalg.eigvals(A) if n else np.empty(0, complex)
-    tol_re = kappa * _EPS * nA
-    max_re = float(np.max(poles.real)) if n else -np.inf
-    on_axis = poles[np.abs(poles.real) <= tol_re] if n else poles
-    stable = bool(max_re <= tol_re)
-    hurwitz = bool(max_re < -tol_re)
-    detail = f"max Re(lambda) = {max_re:.6g} (round-off level {tol_re:.2g})"
-    origin = int(np.sum(np.abs(on_axis) <= tol_re))
-    axis_list: list[complex] = []
     Am, Bm, Cm = Tinv @ A @ T, Tinv @ B, C @ T
-    nAm = max(np.linalg.norm(Am, 2), 1e-300)
+    nAm = max(np.linalg.norm(Am, 2), 1e-300) if n else 1e-300
+    lam_m = np.linalg.eigvals(Am) if n else np.empty(0, complex)
+    base_tol = kappa * _EPS * nAm
+    # second, independent eigenvalue computation: their disagreement estimates the error per pole
+    disc = np.array([np.min(np.abs(lam_m - p)) for p in poles]) if n else np.empty(0)
+    tol_p = base_tol + 10.0 * disc
+    oc = _origin(A, B, C, poles, tol_p, kappa) if n else None
+    is_origin = oc.mask if oc is not None else np.zeros(0, bool)
+    tol_re = float(np.max(tol_p, initial=base_tol))
+    max_re = float(np.max(poles.real)) if n else -np.inf
+    axis_mask = (np.abs(poles.real) <= tol_p) | is_origin
+    on_axis = poles[axis_mask]
+    stable = bool(np.all((poles.real <= tol_p) | is_origin))
+    hurwitz = bool(np.all(poles.real < -tol_p) and not np.any(is_origin))
+    detail = f"max Re(lambda) = {max_re:.6g} (round-off level {tol_re:.2g})"
+    origin = int(np.sum(is_origin))
+    axis_list: list[complex] = []
+    axis_tol: list[float] = []
+    axis_zeta: list[float] = []
     if stable and on_axis.size:
-        # poles closer than this are treated as one repeated pole (distinct modes 0.5% apart are not)
-        rtol = 1e-7 * max(np.max(np.abs(poles)), 1e-300)
+        tol_axis = tol_p[axis_mask]
         seen: list[complex] = []
-        for lam in on_axis:
-            if any(abs(lam - s) <= rtol for s in seen):
+        for lam, tl in zip(on_axis, tol_axis):
+            # poles closer than this are one repeated pole (eig splits a semisimple repeated pole
+            # only at round-off level; distinct modes a fraction of a percent apart are kept apart)
+            rtol = max(10.0 * tl, 1e-9 * abs(lam))
+            if any(abs(lam - s_) <= rtol for s_ in seen):
                 continue
             seen.append(lam)
             k = int(np.sum(np.abs(poles - lam) <= rtol))
-            if abs(lam) <= tol_re:
-                k2 = _nullity(A @ A, kappa * _EPS * nA ** 2)
-                k3 = _nullity(A @ A @ A, kappa * _EPS * nA ** 3)
-                if k3 > k2:
+            if np.any(is_origin & (poles == lam)):
+                if oc.index >= 3:
                     stable = False
                     detail += "; a pole at the origin of multiplicity > 2 (Jordan block > 2)"
             else:
                 w = abs(lam.imag)
-                g = _nullity(Am - 1j * w * np.eye(n), 1e3 * kappa * _EPS * nAm)
+                g = _nullity(Am - 1j * w * np.eye(n), max(1e3 * kappa * _EPS * nAm, 2.0 * tl))
                 if g < k:
                     stable = False
                     detail += f"; repeated pole at +-{w:.6g}j is not semisimple"
             axis_list.append(complex(0.0, abs(lam.imag)))
+            axis_tol.append(rtol)
+            axis_zeta.append(float(abs(lam.real) / max(abs(lam), 1e-300)))
         detail += f"; {on_axis.size} pole(s) on the imaginary axis ({origin} at the origin)"
     checks.append(Check("stable", stable, max_re, detail))
     # lossless modes: H(w) = 0 between imaginary-axis poles, so the frequency test cannot see their
     # sign; NI needs the residue K = lim (s - jw0) j G(s) to be Hermitian PSD at every such pole
-    axis_nz = [p for p in axis_list if abs(p.imag) > 0]
+    axis_nz = [(p, rt, zt) for p, rt, zt in zip(axis_list, axis_tol, axis_zeta) if abs(p.imag) > 0]
     if stable and axis_nz:
-        lam_m, V = np.linalg.eig(Am)
+        lam_m, V = np.linalg.eig(Am)  # same eigenvalues as above (same LAPACK call)
         try:
             W = np.linalg.inv(V)
         except np.linalg.LinAlgError:
             W = None
         worst_r, where = np.inf, None
         if W is not None:
-            for p in axis_nz:
-                idx = np.abs(lam_m - p) <= 1e-7 * max(np.max(np.abs(lam_m)), 1e-300)
+            for p, rt, zt in axis_nz:
+                idx = np.abs(lam_m - p) <= 2.0 * rt
                 if not np.any(idx):
                     continue
                 R = Cm @ V[:, idx] @ W[idx] @ Bm
@@ -105,35 +133,33 @@ def structural_checks(ss: StateSpace, T: np.ndarray, Tinv: np.ndarray, blocks=()
                 nr = max(np.linalg.norm(R, 2), 1e-300)
                 herm_err = np.linalg.norm(K - K.conj().T, 2) / nr
                 kmin = np.linalg.eigvalsh(0.5 * (K + K.conj().T))[0] / nr
-                score = min(kmin, -herm_err)
+                # a pole within round-off of the axis may still be damped (relative damping zt as
+                # computed): a damped mode's residue is Hermitian PSD only up to O(zeta), and the
+                # frequency test (which samples around it) decides it; so allow 10 zt, >= 1e-6
+                score = min(kmin, -herm_err) / max(1.0, 1e7 * zt)
                 if score < worst_r:
                     worst_r, where = score, p.imag
         ok_r = bool(W is not None and worst_r >= -1e-6)
         checks.append(Check("imaginary-axis poles: j * residue >= 0", ok_r, float(worst_r) if np.isfinite(worst_r) else None,
-                            "min over lossless poles of lambda_min(herm(jR))/||R|| and -||skew(jR)||/||R||"
+                            "min over lossless poles of lambda_min(herm(jR))/||R|| and -||skew(jR)||/||R|| (divided by "
+                            "max(1, 1e7 zeta) for a pole of computed damping ratio zeta; threshold -1e-6)"
                             + (f"; worst at {where:.6g} rad/s" if where is not None else "")))
         if not ok_r:
             causes.append(f"wrong-sign lossless mode at {where:.6g} rad/s (residue j R not >= 0)" if where is not None
                           else "residues at imaginary-axis poles could not be computed")
     # a double pole at the origin is invisible to the frequency test too (G(jw) ~ -M2/w^2 is real):
     # NI needs M2 = lim_{s->0} s^2 G(s) Hermitian PSD (Xiong, Petersen, Lanzon 2010)
-    if stable and origin:
-        nzp = np.abs(poles)[np.abs(poles) > tol_re]
-        eps_s = 1e-5 * (np.min(nzp) if nzp.size else 1.0)
-
-        def s2G(x: float) -> np.ndarray:
-            return x * x * (Cm @ np.linalg.solve(x * np.eye(n) - Am, Bm) + D)
-
+    if stable and origin and oc is not None and oc.M2 is not None:
         try:
-            M2 = 2 * s2G(eps_s) - s2G(2 * eps_s)  # Richardson: removes the O(s) term
-            nm = max(np.linalg.norm(M2, 2), 1e-300)
+            M2 = oc.M2
+            nm = float(np.linalg.norm(M2, 2))
             m2 = np.linalg.eigvalsh(0.5 * (M2 + M2.T))
-            big = nm > 1e-9 * np.linalg.norm(Cm) * np.linalg.norm(Bm)  # else no double pole at all
-            ok2 = (not big) or (m2[0] >= -1e-6 * nm and np.linalg.norm(M2 - M2.T, 2) <= 1e-6 * nm)
+            ok2 = nm <= oc.M2_tol or (m2[0] >= -1e-6 * nm and np.linalg.norm(M2 - M2.T, 2) <= 1e-6 * nm)
         except np.linalg.LinAlgError:
-            ok2, m2 = True, np.zeros(1)
+            ok2, m2 = False, np.full(1, np.nan)
         checks.append(Check("origin: lim s^2 G(s) >= 0", bool(ok2), float(m2[0]),
-                            "double-pole coefficient at s = 0 (Richardson estimate at small real s)"))
+                            "double-pole coefficient at s = 0: C A P0 B with P0 the spectral projector of the origin "
+                            "(0 when every Jordan chain there has length 1)"))
         if not ok2:
             causes.append(f"double pole at the origin with negative coefficient (lim s^2 G(s) has eigenvalue {m2[0]:.4g})")
     if not stable:
@@ -167,7 +193,8 @@ def structural_checks(ss: StateSpace, T: np.ndarray, Tinv: np.ndarray, blocks=()
     # --- det A != 0
     amin = float(np.min(np.abs(poles))) if n else 0.0
     amax = float(np.max(np.abs(poles))) if n else 1.0
-    det_ok = bool(n == 0 or amin > kappa * _EPS * amax)
+    # consistent with the origin poles found above (a Jordan block there splits to +-sqrt(eps))
+    det_ok = bool(n == 0 or (amin > kappa * _EPS * amax and not np.any(is_origin)))
     checks.append(Check("det A != 0", det_ok, amin / amax if amax > 0 else 0.0,
                         "min|lambda| / max|lambda|" + ("" if det_ok else
                         "; poles at the origin: generalized NI test used; the HIGS stability theorem needs det A != 0")))
@@ -182,8 +209,13 @@ def structural_checks(ss: StateSpace, T: np.ndarray, Tinv: np.ndarray, blocks=()
     # --- G(0): symmetric and G(0) - D >= 0
     G0 = None
     skew_g0 = 0.0
+    X = None
     if det_ok and n:
-        X = np.linalg.solve(A, B)
+        try:  # eig may see no zero pole while LU still finds an exactly singular A (round-off)
+            X = np.linalg.solve(A, B)
+        except np.linalg.LinAlgError:
+            X = None
+    if X is not None:
         G0 = D - C @ X
         tol_g0 = kappa * _EPS * np.linalg.cond(A) * nC * max(np.linalg.norm(X, 2), 1e-300) + 4 * _EPS * nD
         skew_g0 = float(np.linalg.norm(G0 - G0.T, 2) / 2)
@@ -204,6 +236,12 @@ def structural_checks(ss: StateSpace, T: np.ndarray, Tinv: np.ndarray, blocks=()
         if e1 is not None:
             checks.append(Check("w -> 0: CA^-2B + (CA^-2B)^T >= 0", bool(e1[0] >= -tol1), float(e1[0]),
                                 "first-order term of j(G - G*) at low frequency (necessary)"))
+    elif n == 0:  # a static gain: G(s) = D for all s
+        G0 = D.astype(float).copy()
+        checks.append(Check("G(0) = G(0)^T", d_ok, d_skew, "no states: G(s) = D, checked by D = D^T"))
+    elif det_ok and n:
+        checks.append(Check("G(0) = G(0)^T", False, None, "A is numerically singular (LU): G(0) cannot be computed"))
+        causes.append("A numerically singular although no eigenvalue is at the origin: G(0) undefined")
     else:
         checks.append(Check("G(0) = G(0)^T", True, None, "G(0) does not exist (poles at the origin); see the frequency test"))
 
@@ -220,9 +258,13 @@ def structural_checks(ss: StateSpace, T: np.ndarray, Tinv: np.ndarray, blocks=()
     null = np.abs(qe) <= tol_q
     if q_ok and np.any(null):
         Nn, R = qv[:, null], qv[:, ~null]
-        CAB = C @ A @ B
+        # Markov parameters are similarity invariant: computed in both coordinates, the round-off
+        # level is the smaller one's (eps ||A||^2 in (q, dq/dt) coordinates hides a 1/w^3 sign)
+        # plus their disagreement
+        nBm, nCm = max(np.linalg.norm(Bm, 2), 1e-300), max(np.linalg.norm(Cm, 2), 1e-300)
+        CAB, CABm = C @ A @ B, Cm @ Am @ Bm
         K = CAB - CAB.T
-        tol2 = kappa * _EPS * nC * nA * nB
+        tol2 = kappa * _EPS * min(nC * nA * nB, nCm * nAm * nBm) + 2 * float(np.linalg.norm(CAB - CABm, 2))
         k_n = float(np.linalg.norm(Nn.T @ K @ Nn, 2))
         ok2 = k_n <= tol2
         checks.append(Check("w -> inf: CAB symmetric on null(CB + B^T C^T)", bool(ok2), k_n,
@@ -230,13 +272,15 @@ def structural_checks(ss: StateSpace, T: np.ndarray, Tinv: np.ndarray, blocks=()
         if not ok2:
             causes.append("skew CAB on the null space of CB + B^T C^T (1/w^2 term at high frequency)")
         else:
-            H3 = -(C @ A @ A @ B + (C @ A @ A @ B).T)
+            CA2B, CA2Bm = C @ A @ A @ B, Cm @ Am @ Am @ Bm
+            H3 = -(CA2B + CA2B.T)
             M3 = Nn.T @ H3 @ Nn
             if R.shape[1]:
                 L = R.T @ K @ Nn
                 M3 = M3 - L.T @ np.linalg.solve(R.T @ Q @ R, L)
             e3 = np.linalg.eigvalsh(0.5 * (M3 + M3.T))
-            tol3 = kappa * _EPS * nC * nA ** 2 * nB
+            tol3 = (kappa * _EPS * min(nC * nA ** 2 * nB, nCm * nAm ** 2 * nBm)
+                    + 2 * float(np.linalg.norm(CA2B - CA2Bm, 2)))
             ok3 = e3[0] >= -tol3
             checks.append(Check("w -> inf: -(CA^2B + (CA^2B)^T) >= 0 on null(CB + B^T C^T)", bool(ok3), float(e3[0]),
                                 "the 1/w^3 term on the null space (with the Schur correction of the 1/w^2 term)"))

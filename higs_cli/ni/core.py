@@ -22,6 +22,8 @@ def _mode_signs(ss: StateSpace, poles: np.ndarray) -> list[tuple[float, float, f
     (near -1 for a wrong-sign mode), ``phase`` = ||skew part of jR|| / ||R|| (near 1 for a mode
     rotated by 90 degrees, e.g. a velocity output).
     """
+    if ss.n_states == 0:
+        return []
     try:
         lam, V = np.linalg.eig(ss.A)
         W = np.linalg.inv(V)
@@ -127,11 +129,14 @@ def certify_ss(ss: StateSpace, *, want_lmi: bool = True) -> dict:
                             f"||B + AYC^T||/||B|| = {cert.rel_residual:.3g}; {cert.coordinates} coordinates; "
                             f"solver {cert.solver_status}"))
     elif want_lmi:
-        why = "not minimal (the NI lemma needs a minimal realization)" if not st.minimal else "the plant fails the tests above"
+        why = ("no states (static gain G = D)" if not ss.n_states else
+               "not minimal (the NI lemma needs a minimal realization)" if not st.minimal else "the plant fails the tests above")
         checks.append(Check("NI-lemma LMI", is_ni, None, f"not attempted: {why}"))
     tm["lmi"] = time.perf_counter() - t
     strict = False
     strict_detail = ""
+    if is_ni and not ss.n_states:
+        strict_detail = "static gain G = D: j(G - G*) = 0 at every frequency"
     if is_ni and scan is not None:
         # strictness is judged where the modes are; the ends (w -> 0, w -> inf) always tend to 0
         nzp = np.abs(st.poles)[np.abs(st.poles) > 0]
@@ -217,6 +222,8 @@ def certify(plant: Plant) -> CertifyResult:
             summary = f"NI, not strictly NI ({core['strict_detail']})."
         if cert is not None and cert.verified:
             summary += f" NI-lemma certificate verified (||B + AYC^T||/||B|| = {cert.rel_residual:.2g})."
+        elif not ss.n_states:
+            summary += " No states: G = D is symmetric, so NI holds trivially."
         elif st.minimal:
             summary += " The LMI certificate could not be verified; the verdict rests on the exact frequency test."
         else:
@@ -226,7 +233,10 @@ def certify(plant: Plant) -> CertifyResult:
         else:
             summary += " Poles at the origin: the HIGS theorem (det A != 0) does not apply as stated."
         if frd_bands:
-            summary += " But the measured data violate NI inside the measured band (see the FRD check)."
+            # the data are the device: a model that is NI does not outweigh a measured violation
+            verdict = "not_ni"
+            summary = ("Not NI as measured: the measured data violate j(G - G*) >= 0 inside the measured band "
+                       f"(see the FRD check), although the model alone is: {summary}")
     else:
         causes = "; ".join(st.failed_causes) or "; ".join(sorted({b.cause for b in bands}))
         verdict = "not_ni"
@@ -263,6 +273,9 @@ def certify(plant: Plant) -> CertifyResult:
         "ni_within_precision": "The printed model is not NI, but a plant within the printing precision is NI.",
         "not_ni": "The plant is not negative imaginary: the NI/HIGS guarantee does not apply.",
     }[verdict]
+    if verdict == "not_ni" and core["is_ni"] and frd_bands:
+        headline = ("The model is NI, but the measured data violate NI inside the measured band: "
+                    "the NI/HIGS guarantee does not apply to the measured device.")
     if verdict == "ni_within_precision" and any("indefinite CB" in c for c in st.failed_causes):
         headline = ("As printed the plant is not NI (CB + B^T C^T is indefinite, so a claim that it is > 0 fails "
                     "for these digits), but a plant within the printing precision is NI: the paper-style claim "

@@ -146,7 +146,9 @@ def pr_problem(Ah, Bh, Ch, mags, blocks, *, margin: float = 0.0, hurwitz: bool =
     if R.shape[1]:
         r = R.shape[1]
         BR, AR = Bh @ R, ACt @ R
-        c = 1.0 / max(np.linalg.norm(s[:, None] * AR), 1e-300)
+        na, nb = np.linalg.norm(s[:, None] * AR), np.linalg.norm(s[:, None] * BR)
+        # A^T C^T R can vanish (e.g. G = 1/s, A = 0): then scale by the P B R term instead
+        c = 1.0 / (na if na > 1e-12 * nb else max(nb, np.sqrt(np.linalg.norm(Q)), 1e-150))
         Mo = sp.diags(np.tile(s * c, r)) @ sp.csr_matrix(np.kron(BR.T, np.eye(n))) @ Pb
         off = _mat(cp, Mo, y, (n, r)) - (s[:, None] * AR) * c
         QR = R.T @ Q @ R

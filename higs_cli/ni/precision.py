@@ -6,7 +6,9 @@ so "exists Y > 0 with A Y + Y A^T <= -margin and |B' - B| <= tau dB entrywise" i
 this kind. The dual form does the same for C (C'^T = -P A^-1 B, P = Y^-1, linear in P). A strict
 margin makes the found plant strictly NI, so it is robust to round-off. The plant found is then
 rebuilt exactly (B' := -A Y C^T) and re-certified from scratch by the caller: full frequency test
-and LMI. Perturbing A as well would be a bilinear problem; it is not tried.
+and LMI. A skew D is replaced by its nearest symmetric matrix when that is inside the box (D enters
+the NI conditions only through D = D^T). Perturbing A as well would be a bilinear problem; it is
+not tried.
 """
 
 from __future__ import annotations
@@ -84,13 +86,46 @@ def _search(ss: StateSpace, co: Coordinates, dB: np.ndarray, dC: np.ndarray, ite
     return best
 
 
+def symmetric_D(D: np.ndarray, dD: np.ndarray) -> tuple[np.ndarray, float]:
+    """The symmetric D' nearest to D in the weighted max-norm max |D' - D| / dD, and that distance.
+
+    NI needs D = D^T and D enters j(G - G^*) only through its skew part, so symmetrizing is the
+    whole move of D. Each pair meets at t = (D_ij dD_ji + D_ji dD_ij) / (dD_ij + dD_ji), at
+    distance |D_ij - D_ji| / (dD_ij + dD_ji); a skew pair with no precision cannot move (inf).
+    """
+    Dn = D.astype(float).copy()
+    dist = 0.0
+    p = D.shape[0]
+    for i in range(p):
+        for j in range(i + 1, p):
+            a, b, da, db = D[i, j], D[j, i], dD[i, j], dD[j, i]
+            if a == b:
+                continue
+            if da + db <= 0:
+                return D, np.inf
+            t = (a * db + b * da) / (da + db)
+            Dn[i, j] = Dn[j, i] = t
+            dist = max(dist, abs(a - b) / (da + db))
+    return Dn, dist
+
+
 def search_nearby(ss: StateSpace, precision: Precision) -> NearbySearch:
-    """Smallest move of B and C inside the precision box that gives an NI plant (A, D kept)."""
+    """Smallest move of B, C (and D to its nearest symmetric matrix) inside the precision box that
+    gives an NI plant (A kept)."""
+    D_new, dist_D = symmetric_D(ss.D, precision.dD) if ss.D.size else (ss.D, 0.0)
+    if dist_D > 1.0:
+        return NearbySearch(None, None, "", f"D - D^T is outside the precision of D "
+                            f"({dist_D:.3g} x the precision): no NI plant with D = D^T in the box")
     co = modal_coordinates(ss.A, ss.B, ss.C)
     B_new, C_new, dist, status, steps = _search(ss, co, precision.dB, precision.dC)
     if B_new is None:
         return NearbySearch(None, None, "", f"no NI plant found by moving B and C (solver: {status})")
     moved = "B" if steps == 0 else "B, C"
-    return NearbySearch(StateSpace(ss.A, B_new, C_new, ss.D), dist, moved,
-                        f"{moved} moved by at most {dist:.3g} x the precision (A, D unchanged; "
+    kept = "A, D unchanged"
+    if dist_D > 0:
+        moved += ", D"
+        kept = f"D symmetrized ({dist_D:.3g} x its precision), A unchanged"
+    dist = max(dist, dist_D)
+    return NearbySearch(StateSpace(ss.A, B_new, C_new, D_new), dist, moved,
+                        f"{moved} moved by at most {dist:.3g} x the precision ({kept}; "
                         f"{steps + 1} convex step(s), solver {status})")

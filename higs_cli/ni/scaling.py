@@ -69,10 +69,19 @@ def modal_coordinates(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> Coordinate
     scaling the block's states by s_k = sqrt(||B_k|| / (|lambda_k| ||C_k||)) makes it ~ 1.
     """
     n = A.shape[0]
-    base = _real_modal_basis(A)
-    if base is None:
-        from scipy.linalg import matrix_balance
+    if n == 0:  # a static gain G = D: nothing to transform
+        e = np.zeros((0, 0))
+        return Coordinates(e, e.copy(), (), np.zeros(0), "modal")
+    from scipy.linalg import matrix_balance
 
+    # exact diagonal balancing first (powers of 2): a badly scaled realization then has the same
+    # well-conditioned modal basis as a well scaled one
+    _, Db = matrix_balance(A, permute=False, separate=True)
+    db = np.asarray(Db[0], float)
+    base = _real_modal_basis(A * db[None, :] / db[:, None])
+    if base is not None:
+        base = (db[:, None] * base[0], base[1], base[2])
+    if base is None:
         _, T = matrix_balance(A, permute=False)
         T = np.asarray(T, float)
         blocks = [(i,) for i in range(n)]

@@ -114,8 +114,10 @@ def test_spillover_wrong_sign_mode_band_is_reported():
     w_mode = 2 * math.pi * 1500
     (b,) = [b for b in r.small_gain if b.lo_rad_s < w_mode < (b.hi_rad_s or math.inf)]
     assert b.at_rad_s == pytest.approx(w_mode, rel=0.01)
-    # brute force: log grid over the band plus a fine window on the mode
-    w = np.concatenate([np.geomspace(b.lo_rad_s, b.hi_rad_s, 100_000), np.linspace(0.98, 1.02, 100_000) * w_mode])
+    # the band runs to infinity (the 1/w^3 term is negative): brute force over a log grid up to
+    # 1e3 x the largest pole, plus a fine window on the mode
+    hi = b.hi_rad_s if b.hi_rad_s is not None else 1e3 * np.abs(np.linalg.eigvals(plant.ss.A)).max()
+    w = np.concatenate([np.geomspace(b.lo_rad_s, hi, 100_000), np.linspace(0.98, 1.02, 100_000) * w_mode])
     assert b.sup_sigma == pytest.approx(brute_sup(plant.ss, w), rel=1e-6)
     assert b.loop_gain == pytest.approx(r.controller.k_h[0] * b.sup_sigma, rel=1e-14)
 
