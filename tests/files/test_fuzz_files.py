@@ -34,30 +34,32 @@ controller_docs = st.fixed_dictionaries(
     })
 
 
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+FUZZ = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+
+
+def load_or_input_error(tmp_path, doc, loader):
+    """Write ``doc`` as YAML and load it: the result, or None after a one-line InputError."""
+    path = tmp_path / "doc.yaml"
+    path.write_text(yaml.safe_dump(doc, allow_unicode=True))
+    try:
+        return loader(path)
+    except InputError as exc:
+        assert "\n" not in str(exc) and str(path) in str(exc)
+        return None
+
+
+@FUZZ
 @given(doc=st.one_of(plant_docs, values))
 def test_plant_loader_raises_only_input_errors(tmp_path, doc):
-    path = tmp_path / "p.yaml"
-    path.write_text(yaml.safe_dump(doc, allow_unicode=True))
-    try:
-        plant = load_plant(path)
-    except InputError as exc:
-        assert "\n" not in str(exc) and str(path) in str(exc)
-    else:
-        assert plant.ss is not None or plant.frd is not None
+    plant = load_or_input_error(tmp_path, doc, load_plant)
+    assert plant is None or plant.ss is not None or plant.frd is not None
 
 
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@FUZZ
 @given(doc=st.one_of(controller_docs, values))
 def test_controller_loader_raises_only_input_errors(tmp_path, doc):
-    path = tmp_path / "c.yaml"
-    path.write_text(yaml.safe_dump(doc, allow_unicode=True))
-    try:
-        ctrl = load_controller(path)
-    except InputError as exc:
-        assert "\n" not in str(exc) and str(path) in str(exc)
-    else:
-        assert len(ctrl.k_h) == len(ctrl.omega_h) and all(k > 0 for k in ctrl.k_h)
+    ctrl = load_or_input_error(tmp_path, doc, load_controller)
+    assert ctrl is None or (len(ctrl.k_h) == len(ctrl.omega_h) and all(k > 0 for k in ctrl.k_h))
 
 
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
