@@ -54,11 +54,11 @@ def parse_plant(data: dict, src: str, base_dir: Path) -> Plant:
     source_doc = data.get("source", "") or ""
     if not isinstance(source_doc, str):
         raise InputError(src, "source", f"expected text, got {describe_value(source_doc)}")
-    if "state_space" not in data and "frd" not in data:
+    if data.get("state_space") is None and data.get("frd") is None:  # an empty key counts as absent
         raise InputError(src, "state_space", "missing: a plant needs state_space, frd, or both")
 
     ss = halfs = None
-    if "state_space" in data:
+    if data.get("state_space") is not None:
         ss, halfs = _parse_state_space(data["state_space"], src)
     precision = None
     if data.get("precision") is not None:

@@ -57,6 +57,7 @@ def test_good_file_loads_with_zero_D(tmp_path):
         ("name: x\nstate_space: {A: [[1]], B: [[1]], c: [[1]]}\n", "state_space.c", "did you mean 'C'"),
         ("state_space: {A: [[1]], B: [[1]], C: [[1]]}\n", "name", "missing"),
         ("name: x\n", "state_space", "needs state_space, frd"),
+        ("name: x\nfrd:\nstate_space:\n", "state_space", "needs state_space, frd"),  # found by the fuzz test
         ("name: x\nstate_space: {A: [[1]], C: [[1]]}\n", "state_space.B", "missing"),
         ("name: x\nstate_space: [1, 2]\n", "state_space", "mapping"),
         ("name: x\nstate_space: {A: [[1, 2], [3]], B: [[1], [1]], C: [[1, 1]]}\n", "state_space.A[1]", "ragged"),
