@@ -6,7 +6,7 @@ from typing import Optional
 
 import typer
 
-from .common import fail, one_line_errors, stderr_console, stdout_console
+from .common import LENIENT_CONTEXT, fail, one_line_errors, reject_extra_args, stderr_console, stdout_console
 
 HELP = """Measure the simulation engine on the bundled MEMS plant with the paper's controller.
 
@@ -18,11 +18,8 @@ nlsys on the same loop over a short span, when python-control is installed. Medi
 
 Exit codes: 0 done; 2 bad option."""
 
-_CTX = {"allow_extra_args": True, "ignore_unknown_options": True}
-
-
 def register(app: typer.Typer) -> None:
-    @app.command("bench", help=HELP, context_settings=_CTX)
+    @app.command("bench", help=HELP, context_settings=LENIENT_CONTEXT)
     @one_line_errors
     def bench_cmd(
         ctx: typer.Context,
@@ -31,8 +28,7 @@ def register(app: typer.Typer) -> None:
         threads: Optional[str] = typer.Option(None, "--threads", help="numba threads for the sweep (default: all).",
                                               show_default=False),
     ) -> None:
-        if ctx.args:
-            fail(f"command line: unexpected argument or unknown option {ctx.args[0]!r} (see higs bench --help)", 2)
+        reject_extra_args(ctx, "bench")
         if not repeats.isdigit() or not 1 <= int(repeats) <= 100:
             fail(f"command line: --repeats: expected a whole number 1..100, got {repeats!r}", 2)
         if threads is not None and (not threads.isdigit() or int(threads) < 1):

@@ -31,6 +31,17 @@ def fail(message: str, code: int) -> None:
     raise typer.Exit(code)
 
 
+# Commands accept unknown options themselves so that a typo gets our one-line error (exit 2)
+# instead of click's multi-line usage block: pair this with :func:`reject_extra_args`.
+LENIENT_CONTEXT = {"allow_extra_args": True, "ignore_unknown_options": True}
+
+
+def reject_extra_args(ctx: typer.Context, command: str) -> None:
+    """Exit 2 with one line if the command line held anything the command did not declare."""
+    if ctx.args:
+        fail(f"command line: unexpected argument or unknown option {ctx.args[0]!r} (see higs {command} --help)", 2)
+
+
 def one_line_errors(fn: Callable[..., Any]) -> Callable[..., Any]:
     """Turn HigsError (and only it) into a one-line message with its exit code."""
 

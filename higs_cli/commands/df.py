@@ -7,7 +7,7 @@ from typing import Optional
 
 import typer
 
-from .common import fail, one_line_errors, stdout_console
+from .common import LENIENT_CONTEXT, fail, one_line_errors, reject_extra_args, stdout_console
 
 HELP = """Describing function of one HIGS (gain K, integrator frequency W rad/s) at given frequencies.
 
@@ -17,9 +17,6 @@ Prints magnitude and phase of the first harmonic (closed form, Deenen et al. 201
 the linear integrator W/(jw) and the Clegg limit (1.62 W/w, -38.1 deg).
 
 Exit codes: 0 done; 2 bad or missing option (one line names it)."""
-
-_CTX = {"allow_extra_args": True, "ignore_unknown_options": True}
-
 
 def _number(text: Optional[str], option: str, *, positive: bool, allow_zero: bool = False) -> float:
     if text is None:
@@ -56,7 +53,7 @@ def parse_harmonics(text: Optional[str]) -> tuple[int, ...]:
 
 
 def register(app: typer.Typer) -> None:
-    @app.command("df", help=HELP, context_settings=_CTX)
+    @app.command("df", help=HELP, context_settings=LENIENT_CONTEXT)
     @one_line_errors
     def df_cmd(
         ctx: typer.Context,
@@ -74,8 +71,7 @@ def register(app: typer.Typer) -> None:
         json_path: Optional[str] = typer.Option(None, "--json", metavar="PATH", help="Write the table as JSON.", show_default=False),
         plot: Optional[str] = typer.Option(None, "--plot", metavar="PNG", help="Write a Bode plot PNG.", show_default=False),
     ) -> None:
-        if ctx.args:
-            fail(f"unexpected argument or unknown option {ctx.args[0]!r} (see higs df --help)", 2)
+        reject_extra_args(ctx, "df")
         k = _number(k_h, "--k-h", positive=True)
         wh = _number(omega_h, "--omega-h", positive=True, allow_zero=True)
         if (freq_hz is None) == (freq_rad_s is None):

@@ -6,7 +6,7 @@ from typing import Optional
 
 import typer
 
-from .common import fail, one_line_errors, stdout_console
+from .common import LENIENT_CONTEXT, fail, one_line_errors, reject_extra_args, stdout_console
 
 HELP = """Frequency response of PLANT in open loop and in positive feedback with the HIGS controller.
 
@@ -22,11 +22,8 @@ Exit codes: 0 done, eigenloci clear of 1; 1 an eigenlocus comes within --clearan
 encircles it;
 2 bad input (one line names the file, the field and what was expected)."""
 
-_CTX = {"allow_extra_args": True, "ignore_unknown_options": True}
-
-
 def register(app: typer.Typer) -> None:
-    @app.command("freq", help=HELP, context_settings=_CTX)
+    @app.command("freq", help=HELP, context_settings=LENIENT_CONTEXT)
     @one_line_errors
     def freq_cmd(
         ctx: typer.Context,
@@ -40,8 +37,7 @@ def register(app: typer.Typer) -> None:
         points: str = typer.Option("1500", "--points", metavar="N", help="Log-grid points for a model (FRD uses its own grid)."),
         clearance: str = typer.Option("0.1", "--clearance", metavar="D", help="Required min |1 - lambda| of the eigenloci."),
     ) -> None:
-        if ctx.args:
-            fail(f"unexpected argument or unknown option {ctx.args[0]!r} (see higs freq --help)", 2)
+        reject_extra_args(ctx, "freq")
         if plant_path is None:
             fail("missing PLANT (a plant file)", 2)
         if controller is None:

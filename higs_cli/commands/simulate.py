@@ -7,7 +7,7 @@ from typing import Optional
 
 import typer
 
-from .common import fail, one_line_errors, stderr_console, stdout_console
+from .common import LENIENT_CONTEXT, fail, one_line_errors, reject_extra_args, stderr_console, stdout_console
 
 HELP = """Simulate PLANT open loop and with the HIGS controller of --controller on one scenario.
 
@@ -26,9 +26,6 @@ selects the driven plant inputs (1-based). --out DIR writes timeseries.csv (or .
 Exit codes: 0 run done (metrics printed); 1 the run diverged (nothing written) or a check failed;
 2 bad input or option (one line names the file or option, the field and what was expected)."""
 
-_CTX = {"allow_extra_args": True, "ignore_unknown_options": True}
-
-
 def _num(text: Optional[str], option: str) -> Optional[float]:
     if text is None:
         return None
@@ -42,7 +39,7 @@ def _num(text: Optional[str], option: str) -> Optional[float]:
 
 
 def register(app: typer.Typer) -> None:
-    @app.command("simulate", help=HELP, context_settings=_CTX)
+    @app.command("simulate", help=HELP, context_settings=LENIENT_CONTEXT)
     @one_line_errors
     def simulate_cmd(
         ctx: typer.Context,
@@ -73,8 +70,7 @@ def register(app: typer.Typer) -> None:
         delay: Optional[str] = typer.Option(None, "--delay-samples", help="Override the computation delay.",
                                             show_default=False),
     ) -> None:
-        if ctx.args:
-            fail(f"command line: unexpected argument or unknown option {ctx.args[0]!r} (see higs simulate --help)", 2)
+        reject_extra_args(ctx, "simulate")
         if plant_file is None:
             fail("command line: PLANT: missing plant file (higs simulate PLANT --controller CTRL)", 2)
         if controller is None:
