@@ -61,7 +61,7 @@ def divergence_bound(ss: StateSpace, w: np.ndarray, x0: np.ndarray) -> float:
 
 
 def loop_arrays(ss: StateSpace, controller: Controller | None, scenario: Scenario,
-                implementation: Implementation):
+                implementation: Implementation, source: str = "plant"):
     """Everything the kernels need, validated: (Ad, Bd, t, w, x0, ctype, k_h, Tom, delay, limit, ybound)."""
     fs = implementation.sample_rate_hz
     if fs is None or not fs > 0:
@@ -82,7 +82,7 @@ def loop_arrays(ss: StateSpace, controller: Controller | None, scenario: Scenari
         Tom = np.zeros(0)
     else:
         if np.any(ss.D != 0):
-            raise InputError("state_space", "D", "the discrete HIGS loop needs D = 0 (a feedthrough makes "
+            raise InputError(source, "state_space.D", "the discrete HIGS loop needs D = 0 (a feedthrough makes "
                              "e_{k+1} depend on u_{k+1} through the projection: an algebraic loop)")
         need = (p if ctype == 1 else 1)
         if p != m or (ctype == 1 and len(controller.k_h) != p) or (ctype == 2 and p != 1):
@@ -97,7 +97,7 @@ def loop_arrays(ss: StateSpace, controller: Controller | None, scenario: Scenari
 
 
 def simulate_discrete(ss: StateSpace, controller: Controller | None, scenario: Scenario,
-                      implementation: Implementation) -> Trajectory:
+                      implementation: Implementation, *, source: str = "plant") -> Trajectory:
     """Simulate the sampled loop (``controller=None``: open loop, ``u = w``).
 
     Returns a :class:`Trajectory` with one row per sample; on divergence it is cut at the
@@ -105,7 +105,7 @@ def simulate_discrete(ss: StateSpace, controller: Controller | None, scenario: S
     """
     from . import kernels
 
-    Ad, Bd, t, w, x0, ctype, k_h, Tom, delay, limit, ybound = loop_arrays(ss, controller, scenario, implementation)
+    Ad, Bd, t, w, x0, ctype, k_h, Tom, delay, limit, ybound = loop_arrays(ss, controller, scenario, implementation, source)
     N, n, m, p = t.size, ss.n_states, ss.n_inputs, ss.n_outputs
     nh = k_h.size
     X = np.empty((N, n))

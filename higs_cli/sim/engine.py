@@ -101,7 +101,7 @@ def simulate(plant: Plant, controller: Controller, scenario: Scenario, *, engine
         ol = simulate_discrete(ss, None, scenario, imp)
         _check_finite(ol, "open loop")
         say("closed loop")
-        cl = simulate_discrete(ss, controller, scenario, imp)
+        cl = simulate_discrete(ss, controller, scenario, imp, source=src)
         notes.append(f"sampled controller at {imp.sample_rate_hz:g} Hz, ZOH, integrate-then-project HIGS, "
                      f"delay {imp.delay} sample(s)")
     else:

@@ -81,5 +81,7 @@ def test_closed_loop_with_feedthrough_is_rejected():
     from higs_cli.errors import InputError
 
     ss = StateSpace(np.array([[-1.0]]), np.array([[1.0]]), np.array([[1.0]]), np.array([[0.5]]))
-    with pytest.raises(InputError, match="D = 0"):
-        simulate_discrete(ss, Controller("higs", (0.5,), (10.0,)), Scenario(kind="step"), Implementation(1000.0))
+    with pytest.raises(InputError, match="D = 0") as ei:
+        simulate_discrete(ss, Controller("higs", (0.5,), (10.0,)), Scenario(kind="step"), Implementation(1000.0),
+                          source="p.yaml")
+    assert ei.value.source == "p.yaml" and ei.value.field == "state_space.D"
