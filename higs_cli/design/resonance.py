@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..lti import freqresp
+from ..lti import dc_gain, freqresp
 from ..plant import FrequencyData, StateSpace
 
 # Default grid: omega_h from 0.05 to 2 times k_h * (the channel's first resonance, rad/s); the
@@ -32,7 +32,7 @@ def first_resonance(ss: StateSpace) -> np.ndarray:
     cand = np.sort(np.abs(osc.imag))
     G = freqresp(ss, cand)
     try:
-        dc = np.abs(ss.D - ss.C @ np.linalg.solve(ss.A, ss.B))
+        dc = np.abs(dc_gain(ss))
     except np.linalg.LinAlgError:
         dc = np.zeros((ss.n_outputs, ss.n_inputs))
     for i in range(p):

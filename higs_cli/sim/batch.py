@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import InputError
+from ..lti import dc_gain
 from ..plant import Implementation, StateSpace
 from .scenarios import Scenario
 
@@ -97,7 +98,7 @@ def sweep(ss: StateSpace, ctrl_type: str, k_h: np.ndarray, omega_h: np.ndarray, 
     T = 1.0 / implementation.sample_rate_hz
     R, c = k_h.shape
     p = ss.n_outputs
-    G0 = ss.D - ss.C @ np.linalg.solve(ss.A, ss.B)
+    G0 = dc_gain(ss)
     seg = segment_starts(w, scenario)
     w_seg = segment_inputs(w, seg)
     S = seg.size - 1

@@ -22,7 +22,7 @@ import numpy as np
 
 from ..controller import Controller
 from ..errors import InputError
-from ..lti import zoh
+from ..lti import dc_gain, zoh
 from ..plant import Implementation, StateSpace
 from .scenarios import Scenario
 from .trajectory import Trajectory
@@ -53,7 +53,7 @@ def divergence_bound(ss: StateSpace, w: np.ndarray, x0: np.ndarray) -> float:
     """|y| beyond which a run counts as diverged: 1e8 times the expected output scale."""
     wmax = float(np.max(np.abs(w), initial=0.0))
     try:
-        g = float(np.max(np.abs(ss.D - ss.C @ np.linalg.solve(ss.A, ss.B)), initial=0.0)) * ss.n_inputs
+        g = float(np.max(np.abs(dc_gain(ss)), initial=0.0)) * ss.n_inputs
     except np.linalg.LinAlgError:
         g = float(np.linalg.norm(ss.C, 2) * np.linalg.norm(ss.B, 2) + np.linalg.norm(ss.D, 2))
     scale = max(g * wmax, float(np.linalg.norm(ss.C, 2) * np.linalg.norm(x0)), float(np.linalg.norm(ss.D, 2)) * wmax)
