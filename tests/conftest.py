@@ -27,3 +27,19 @@ def paper_controller():
     from higs.io.files import load_controller
 
     return load_controller(PAPER_CTRL_FILE)
+
+
+# Property tests draw their examples from a fixed seed unless HYPOTHESIS_PROFILE=explore: CI must
+# reproduce (the same examples on every machine and run); exploring with fresh random examples is a
+# deliberate, local act. No example database is written into the clone.
+def _hypothesis_profiles() -> None:
+    import os
+
+    from hypothesis import settings
+
+    settings.register_profile("ci", derandomize=True, database=None, deadline=None, print_blob=True)
+    settings.register_profile("explore", derandomize=False, deadline=None, print_blob=True)
+    settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
+
+
+_hypothesis_profiles()
