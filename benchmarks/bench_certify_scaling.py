@@ -3,7 +3,8 @@
 For n = 20, 50, 100, 200, 400 states (m = 4..8 ports) each size runs in its own process (so the
 peak RSS is that size's): write the plant as YAML, load it, certify it, and print one row with the
 total time, the time per stage (YAML load, structural checks, frequency test, LMI/certificate),
-peak RSS, the verdict and the evidence the verdict rests on (SDP, explicit certificate, or skipped).
+the CPU time of certify (less sensitive to other jobs on a shared host than the wall times), peak RSS,
+the verdict and the evidence the verdict rests on (SDP, explicit certificate, or skipped).
 Target (issue 15 item 5): growth no faster than n^3, 200 states under 10 s.
 Run: python benchmarks/bench_certify_scaling.py [--sizes 20 50 100 200 400]
 """
@@ -59,14 +60,14 @@ def child(n: int, seed: int) -> dict:
         t = time.perf_counter()
         plant = load_plant(path)
         t_load = time.perf_counter() - t
-    t = time.perf_counter()
+    t, c = time.perf_counter(), time.process_time()
     r = certify(plant)
-    t_cert = time.perf_counter() - t
+    t_cert, c_cert = time.perf_counter() - t, time.process_time() - c
     tm = r.timings_s
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # Linux: kB
     return {"n": n, "m": m, "yaml_kb": round(size_kb, 1), "load_s": t_load, "structural_s": tm.get("structural", 0.0),
             "frequency_s": tm.get("frequency", 0.0), "lmi_s": tm.get("lmi", 0.0), "certify_s": t_cert,
-            "total_s": t_load + t_cert, "peak_rss_mb": rss, "verdict": r.verdict, "evidence": _evidence(r)}
+            "total_s": t_load + t_cert, "certify_cpu_s": c_cert, "peak_rss_mb": rss, "verdict": r.verdict, "evidence": _evidence(r)}
 
 
 def main() -> None:
@@ -81,8 +82,8 @@ def main() -> None:
     cpu = next((ln.split(":", 1)[1].strip() for ln in Path("/proc/cpuinfo").read_text().splitlines()
                 if ln.startswith("model name")), "?") if Path("/proc/cpuinfo").exists() else "?"
     print(f"# CPU: {cpu}, {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} at start")
-    cols = ["n", "m", "yaml_kb", "load_s", "structural_s", "frequency_s", "lmi_s", "total_s", "peak_rss_mb",
-            "verdict", "evidence"]
+    cols = ["n", "m", "yaml_kb", "load_s", "structural_s", "frequency_s", "lmi_s", "total_s", "certify_cpu_s",
+            "peak_rss_mb", "verdict", "evidence"]
     print("| " + " | ".join(cols) + " |")
     print("|" + "---|" * len(cols))
     rows = []

@@ -4,11 +4,15 @@ python benchmarks/bench_cold_start.py [--warm N] [out.md]
 
 Cold = the state right after install: empty numba cache (``NUMBA_CACHE_DIR``) and empty cache of
 generated kernels (``HIGS_KERNEL_CACHE``), both pointed at a new temporary folder. Warm = the same
-folders, second and later runs. Also writes the `python -X importtime` top imports of a warm run.
+folders, second and later runs. The cold run forces the warm-up helper (``HIGS_WARMUP=1``: a
+process compiling the sweep and comparison kernels while certify runs, which by default starts only
+when a core is idle); a second cold run without it (``HIGS_WARMUP=0``) shows what it buys. Also
+writes the `python -X importtime` top imports of a warm run and the core's stage times.
 """
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
@@ -45,13 +49,21 @@ def main(argv: list[str]) -> str:
         warm = int(argv[i + 1])
         argv = argv[:i] + argv[i + 2:]
     with tempfile.TemporaryDirectory() as tmp:
-        env = dict(os.environ, NUMBA_CACHE_DIR=str(Path(tmp) / "numba"), HIGS_KERNEL_CACHE=str(Path(tmp) / "kern"))
+        env = dict(os.environ, NUMBA_CACHE_DIR=str(Path(tmp) / "numba"), HIGS_KERNEL_CACHE=str(Path(tmp) / "kern"),
+                   HIGS_WARMUP="1")
+        env0 = dict(os.environ, NUMBA_CACHE_DIR=str(Path(tmp) / "numba0"), HIGS_KERNEL_CACHE=str(Path(tmp) / "kern0"),
+                    HIGS_WARMUP="0")
+        cold0 = _run(env0, Path(tmp) / "c0")
         cold = _run(env, Path(tmp) / "r0")
         warms = sorted(_run(env, Path(tmp) / f"r{i + 1}") for i in range(warm))
         imps = _imports(env)
+        core = json.loads((Path(tmp) / f"r{warm}" / "design.json").read_text()).get("timings_s", {})
     med = warms[len(warms) // 2]
-    lines = ["| run | wall s |", "|---|---|", f"| cold (empty caches) | {cold:.2f} |",
-             f"| warm (median of {warm}) | {med:.2f} |", f"| cold / warm | {cold / med:.2f} |", "",
+    lines = ["| run | wall s |", "|---|---|", f"| cold (empty caches), no warm-up helper | {cold0:.2f} |",
+             f"| cold (empty caches), warm-up helper | {cold:.2f} |",
+             f"| warm (median of {warm}) | {med:.2f} |",
+             f"| cold / warm, no helper | {cold0 / med:.2f} |", f"| cold / warm, helper | {cold / med:.2f} |", "",
+             "Core stages of the last warm run (s): " + ", ".join(f"{k} {v:.2f}" for k, v in core.items()), "",
              "Largest cumulative imports of `import higs.cli.app, higs.design.core` (s):", ""]
     lines += [f"- {t:.3f} {name.strip()}" for t, name in imps]
     text = "\n".join(lines) + f"\n\nload average {os.getloadavg()[0]:.2f}, {os.cpu_count()} CPU(s)\n"

@@ -4,6 +4,7 @@ their titles state, numbers to their meaningful digits. Each test pins one findi
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -80,7 +81,11 @@ def test_plant_given_as_controller_gets_a_hint():
 def test_shell_completion_is_available():
     res = CliRunner().invoke(app, ["--help"])
     assert "--install-completion" in res.output
-    out = higs("--show-completion", "bash")
+    # the shell is named explicitly: typer otherwise detects it from the parent processes, and a
+    # test run started by a non-shell (a scheduler, a service) has none to detect
+    env = {**os.environ, "_TYPER_COMPLETE_TEST_DISABLE_SHELL_DETECTION": "1"}
+    out = subprocess.run([sys.executable, "-m", "higs", "--show-completion", "bash"], capture_output=True,
+                         text=True, cwd=ROOT, timeout=600, env=env)
     assert out.returncode == 0 and "complete_bash" in out.stdout and "COMPREPLY" in out.stdout, out.stderr
 
 

@@ -151,3 +151,89 @@ def test_ctrl_c_in_batch_prints_no_worker_tracebacks(small_lib, tmp_path):
     os.killpg(p.pid, signal.SIGINT)  # Ctrl-C reaches the whole process group, as on a terminal
     _out, err = p.communicate(timeout=120)
     assert p.returncode != 0 and "Traceback" not in err, err
+
+
+def _frd_lib(tmp_path):
+    """A plant with FRD data beside it, one whose FRD 'file' is a FIFO, and a plain model plant."""
+    import shutil
+
+    from batch_helpers import PLANTS
+
+    lib = tmp_path / "frdlib"
+    (lib / "data").mkdir(parents=True)
+    shutil.copy(PLANTS / "frd_beam_measured.yaml", lib)
+    shutil.copy(PLANTS / "data" / "frd_beam_measured.csv", lib / "data")
+    shutil.copy(PLANTS / "chain2_collocated.yaml", lib)
+    os.mkfifo(lib / "data" / "pipe.csv")
+    (lib / "fifo_frd.yaml").write_text("name: fifo_frd  # old data: ../../outside.csv, /etc/x.csv\n"
+                                       "frd: {file: data/pipe.csv}\n")
+    return lib
+
+
+def _no_yaml_in(monkeypatch, only_main_thread: bool):
+    import threading
+
+    import yaml
+
+    real_safe, real_load = yaml.safe_load, yaml.load
+    calls: list[str] = []  # recorded too: a caller that swallows the error is still caught
+
+    def guard(real):
+        def parse(*a, **k):
+            if not only_main_thread or threading.current_thread() is threading.main_thread():
+                calls.append(threading.current_thread().name)
+                raise AssertionError("the batch parent parsed a YAML file")
+            return real(*a, **k)
+        return parse
+
+    monkeypatch.setattr(yaml, "safe_load", guard(real_safe))
+    monkeypatch.setattr(yaml, "load", guard(real_load))
+    return calls
+
+
+def test_dask_payloads_are_built_without_parsing(tmp_path, monkeypatch):
+    """--scheduler: the parent ships bytes only (plant file + the data files its text names);
+    which FRD file the plant uses is resolved by the task. A FIFO named as data is never opened."""
+    import threading
+
+    from higs.batch.core import make_tasks
+
+    lib = _frd_lib(tmp_path)
+    files = discover([str(lib)])
+    calls = _no_yaml_in(monkeypatch, only_main_thread=False)
+    box = {}
+    th = threading.Thread(target=lambda: box.update(t=make_tasks(files, BatchOptions(steps=("load",),
+                                                                                     scheduler="tcp://unused"))))
+    th.start()
+    th.join(120)
+    assert not th.is_alive(), "building the payloads blocked (a FIFO was opened)"
+    by = {Path(t.plant_file).name: t.payload for t in box["t"]}
+    frd = by["frd_beam_measured.yaml"]
+    assert set(frd) == {"frd_beam_measured.yaml", "data/frd_beam_measured.csv"}
+    assert frd["data/frd_beam_measured.csv"] == (lib / "data" / "frd_beam_measured.csv").read_bytes()
+    assert set(by["fifo_frd.yaml"]) == {"fifo_frd.yaml"}   # FIFO, '..' and absolute names left out
+    assert set(by["chain2_collocated.yaml"]) == {"chain2_collocated.yaml"}
+    assert all(t.file_hash == "" for t in box["t"]) and calls == []
+
+
+def test_dask_run_resolves_frd_files_in_the_task(tmp_path, monkeypatch):
+    """A real in-process Dask LocalCluster: the records equal the local run's, while yaml parsing
+    fails in the parent's thread (the tasks run on the workers' threads, inside the timeout)."""
+    pytest.importorskip("distributed")
+    from batch_helpers import strip_volatile
+    from dask.distributed import LocalCluster
+
+    lib = _frd_lib(tmp_path)
+    files = discover([str(lib)])
+    local = run_batch(files, BatchOptions(steps=("load",), jobs=0, in_process=True,
+                                          results_path=str(tmp_path / "l.jsonl")))
+    calls = _no_yaml_in(monkeypatch, only_main_thread=True)
+    with LocalCluster(n_workers=1, threads_per_worker=2, processes=False, protocol="tcp://", host="127.0.0.1",
+                      dashboard_address=None) as cluster:
+        dask = run_batch(files, BatchOptions(steps=("load",), scheduler=cluster.scheduler_address, timeout_s=120,
+                                             results_path=str(tmp_path / "d.jsonl")))
+    assert calls == []
+    assert [strip_volatile(r) for r in dask.records] == [strip_volatile(r) for r in local.records]
+    by = {Path(r["plant_file"]).name: r for r in dask.records}
+    assert by["frd_beam_measured.yaml"]["status"] == "pass" and by["frd_beam_measured.yaml"]["frd_file"]
+    assert by["fifo_frd.yaml"]["status"] == "error" and "FIFO" in by["fifo_frd.yaml"]["error"]

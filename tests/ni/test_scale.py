@@ -50,3 +50,42 @@ def test_large_not_ni_plant_gets_no_certificate():
     vel = StateSpace(ss.A, ss.B, ss.C @ ss.A, ss.C @ ss.B)  # s G(s): velocity output, not NI
     r = certify(Plant(name="vel", ss=vel))
     assert r.verdict == "not_ni" and r.certificate is None
+
+
+def test_explicit_certificate_first_below_the_sdp_size_without_cvxpy():
+    # 40 states: the explicit modal certificate is tried before the SDP, so certify never imports
+    # cvxpy for a collocated modal plant; Y against the closed form diag(1/w_k^2, 1) per mode
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, numpy as np\n"
+        "from higs.lti.models import random_collocated_modal\n"
+        "from higs.ni import certify\n"
+        "from higs.plant import Plant\n"
+        "ss = random_collocated_modal(np.random.default_rng(4), 20, 4)\n"
+        "r = certify(Plant(name='m40', ss=ss))\n"
+        "w = np.sqrt(-ss.A[1::2, ::2].diagonal())\n"
+        "Yr = np.diag(np.ravel([[1 / x ** 2, 1.0] for x in w]))\n"
+        "c = r.certificate\n"
+        "print(r.verdict, c.verified, 'no SDP' in c.solver_status, 'explicit modal construction, no SDP' in r.summary,\n"
+        "      np.linalg.norm(c.Y - Yr) <= 1e-8 * np.linalg.norm(Yr), 'cvxpy' in sys.modules)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=600)
+    assert out.stdout.split() == ["strictly_ni", "True", "True", "True", "True", "False"]
+
+
+def test_sdp_when_no_explicit_certificate_exists():
+    # a non-proportionally damped chain: its NI-lemma Y (diag(K^-1, M^-1) in physical coordinates) is not
+    # block diagonal in modal coordinates, so the per-mode construction fails and the SDP decides
+    from higs.lti.models import mass_spring_chain
+
+    ss = mass_spring_chain([1.0, 2.0, 0.5], [100.0, 50.0, 80.0], [0.5, 0.2, 0.3], force_at=[0, 2])
+    r = certify(Plant(name="chain", ss=ss))
+    assert r.verdict == "strictly_ni"
+    cert = r.certificate
+    assert cert is not None and cert.verified and "no SDP" not in cert.solver_status
+    assert "(SDP;" in r.summary
+    Y = cert.Y  # independent check of the NI lemma
+    assert np.linalg.eigvalsh(Y)[0] > 0
+    assert np.linalg.norm(ss.B + ss.A @ Y @ ss.C.T) <= 1e-4 * np.linalg.norm(ss.B)

@@ -1,8 +1,10 @@
-"""Generated sweep kernels (higs.sim.codegen_kernels) against the loop kernel and single runs.
+"""Generated sweep kernels (higs.sim.codegen_kernels, codegen_blocked) against the loop kernel and
+single runs.
 
 Bit-identical where the arithmetic is the same (the generated 4-state 2x2 kernel and the
-hand-written ``_chunk_n4m2`` use the same operation order), round-off otherwise (the loop kernel
-``_chunk`` and the single-run engine sum in another order).
+hand-written ``_chunk_n4m2``; the register-blocked kernels and the loop kernel ``_chunk``),
+round-off otherwise (the unrolled kernels against ``_chunk``, and the single-run engine, sum in
+another order).
 """
 
 from __future__ import annotations
@@ -58,8 +60,9 @@ def _run_kernel(a, which):
     elif which == "n4m2":
         kb._chunk_n4m2(*common, *outs)
     else:
-        contract = kb.CONTRACT if which == "gen" else not kb.CONTRACT
-        f = cg.chunk_kernel(Ad.shape[0], Bd.shape[1], p, ctype, delay, L, contract)
+        contract = not kb.CONTRACT if which.endswith("other_contraction") else kb.CONTRACT
+        kind = {"blocked": "blocked", "unrolled": "unrolled"}.get(which.split("_")[0])   # else: by size
+        f = cg.chunk_kernel(Ad.shape[0], Bd.shape[1], p, ctype, delay, L, contract, kind=kind)
         f(*common, cg.block_len(p, L), *outs)
     return outs
 
@@ -113,3 +116,87 @@ def test_generated_source_is_cached_by_shape(tmp_path, monkeypatch):
     src = cg.source(2, 1, 1, 1, 0, True, 8)
     assert "fastmath={\"contract\"}" in src and cg.source(2, 1, 1, 1, 0, False, 8) != src
     assert cg.cache_dir() == tmp_path
+
+
+BLOCKED_CASES = [  # (modes, channels, controller type, delay, output limit): 18, 24, 44 states
+    (9, 1, "higs", 2, None),
+    (9, 1, "cascade_higs", 1, None),
+    (12, 2, "multi_higs", 0, (0.05, 0.05)),
+    (22, 4, "multi_higs", 1, None),
+]
+
+
+def _stable_gains(plant, m, c, runs):
+    G0 = np.linalg.eigvalsh(-plant.ss.C @ np.linalg.solve(plant.ss.A, plant.ss.B)).max()
+    return np.full((runs, c), 0.5 / G0 ** (1 / c))   # k G(0) < 1: the loop at rest is stable
+
+
+@pytest.mark.parametrize("modes,m,ctype,delay,limit", BLOCKED_CASES)
+def test_blocked_kernels_bit_identical_to_loop_kernel_and_match_single_runs(modes, m, ctype, delay, limit):
+    """The register-blocked kernel sums in the loop kernel's order: the same bits; and the sweep
+    (which runs it for n > MAX_STATES, in 8-lane chunks) agrees with single runs to round-off."""
+    plant = _modal(modes, m, seed=modes + 10 * m)
+    assert plant.ss.n_states > cg.MAX_STATES and cg.kernel_kind(plant.ss.n_states) == "blocked"
+    c = 2 if ctype == "cascade_higs" else m
+    k_h = _stable_gains(plant, m, c, 3)
+    omega_h = np.outer([0.5, 1.0, 2.0], np.full(c, 300.0))
+    imp = Implementation(20000, delay_samples=delay, output_limit=limit)
+    sc = Scenario(kind="pulse", duration_s=0.05)
+    a = _chunk_args(plant.ss, ctype, k_h, omega_h, sc, imp)
+    blk, loop = _run_kernel(a, "blocked"), _run_kernel(a, "loop")
+    assert not loop[4].any()
+    for b, lp in zip(blk, loop):
+        assert np.array_equal(b, lp)
+    res = sweep(plant.ss, ctype, k_h, omega_h, sc, imp)
+    T = 1 / imp.sample_rate_hz
+    assert not res.diverged.any()
+    for r in range(3):
+        one = simulate(plant, Controller(ctype, tuple(k_h[r]), tuple(omega_h[r])), sc, implementation=imp)
+        for i, mt in enumerate(one.metrics["closed_loop"]):
+            assert res.iae[r, i] == pytest.approx(mt.iae, rel=1e-9)
+            assert res.peak[r, i] == pytest.approx(mt.peak, rel=1e-12)
+            if mt.settling_time_s is not None:
+                assert abs(res.settling_time_s[r, i] - mt.settling_time_s) <= 1.01 * T
+
+
+def test_blocked_kernel_matches_unrolled_kernel_with_row_and_column_tails():
+    """6 states, 2 channels: one full 4-row tile plus 2 padded rows and columns; the unrolled
+    kernel sums in another (balanced) order, and the blocked kernel with the other contraction
+    setting rounds differently: round-off only, flags equal."""
+    plant = _modal(3, 2, seed=32)
+    k_h = _stable_gains(plant, 2, 2, 8)
+    omega_h = np.outer(np.geomspace(0.3, 3, 8), [300.0, 300.0])
+    a = _chunk_args(plant.ss, "multi_higs", k_h, omega_h, Scenario(kind="pulse", duration_s=0.05),
+                    Implementation(20000))
+    blk, unr, loop = _run_kernel(a, "blocked"), _run_kernel(a, "unrolled"), _run_kernel(a, "loop")
+    blk_x = _run_kernel(a, "blocked_other_contraction")
+    for b, bx, u, lp in zip(blk[:4], blk_x[:4], unr[:4], loop[:4]):
+        assert np.array_equal(b, lp)
+        assert np.abs(b - u).max() <= 1e-9 * (np.abs(u).max() + 1e-300)
+        assert np.abs(bx - lp).max() <= 1e-9 * (np.abs(lp).max() + 1e-300)
+    for b, bx, u in zip(blk[4:], blk_x[4:], unr[4:]):
+        assert np.array_equal(b, u) and np.array_equal(bx, u)
+
+
+def test_large_modal_sweep_runs_the_blocked_kernel_and_matches_the_loop_kernel():
+    """The bundled 44-state 4x4 plant through ``sweep`` (32-lane chunks cut into 8-lane ones)
+    against the loop kernel over the same 32 runs and against a single run."""
+    import higs
+
+    plant = higs.load_plant("large_modal_4x4")
+    R = 128   # benchmarks/configs/large_modal_4x4_multi.yaml: k_h = 360 (k_h G(0) <= 0.5), 50 kHz
+    k_h = np.full((R, 4), 360.0)
+    omega_h = np.outer(np.geomspace(0.3, 3, R), np.full(4, 200.0))
+    sc, imp = Scenario(kind="pulse", duration_s=0.01), Implementation(50000)
+    res = sweep(plant.ss, "multi_higs", k_h, omega_h, sc, imp)
+    a = _chunk_args(plant.ss, "multi_higs", k_h, omega_h, sc, imp)
+    assert a[-2] == kb.LANES > kb.BLOCKED_LANES
+    loop = _run_kernel(a, "loop")   # the first 32 runs
+    assert not res.diverged.any() and not loop[4].any()
+    for got, lp in zip((res.settling_time_s, res.overshoot_pct, res.iae, res.peak), loop[:4]):
+        measured = ~np.isnan(got[:32])   # the sweep leaves NaN where no edge is measured
+        assert measured.any() and np.array_equal(got[:32][measured], lp[measured])
+    one = simulate(plant, Controller("multi_higs", tuple(k_h[5]), tuple(omega_h[5])), sc, implementation=imp)
+    for i, mt in enumerate(one.metrics["closed_loop"]):
+        assert res.iae[5, i] == pytest.approx(mt.iae, rel=1e-9)
+        assert res.peak[5, i] == pytest.approx(mt.peak, rel=1e-12)

@@ -14,6 +14,7 @@ from __future__ import annotations
 import json
 import os
 import platform
+import re
 import socket
 import time
 import traceback
@@ -95,24 +96,63 @@ def run_plant(task: Task) -> dict[str, Any]:
     return rec
 
 
+# A data file a plant file can name (frd.file, state_space.file): a quoted or plain YAML scalar that
+# ends in .csv/.npz/.mat. Found in the raw bytes, so the batch parent never parses a plant file.
+_SUFFIX = rb"\.(?:csv|npz|mat)"
+_DATA_NAME = re.compile(rb'"([^"\n]{0,1024}?' + _SUFFIX + rb')"' + rb"|'([^'\n]{0,1024}?" + _SUFFIX + rb")'"
+                        + rb"""|(?<![^\s{\[,])([^\s"'{}\[\],#]{0,1024}?""" + _SUFFIX + rb")(?=[\s,}\]#]|$)",
+                        re.IGNORECASE)
+MAX_SHIPPED_FILES = 8  # data files shipped per plant, besides the plant file
+
+
+def data_names_in(text: bytes) -> list[str]:
+    """Relative file names ending in .csv/.npz/.mat that a plant file's text mentions, in order, unique.
+
+    A plain text scan, not a YAML parse (the batch parent calls it before any per-plant timeout):
+    it may find a name the plant does not use (a comment), never a path outside the plant's folder
+    (absolute names and ``..`` are left out; the worker then reports the file as missing).
+    """
+    out: list[str] = []
+    lines, seen = [], set()
+    for hit in re.finditer(_SUFFIX, text, re.IGNORECASE):  # fast: only lines that mention a suffix
+        lo, hi = text.rfind(b"\n", 0, hit.start()) + 1, text.find(b"\n", hit.end())
+        if lo not in seen:
+            seen.add(lo)
+            lines.append(text[lo:hi if hi >= 0 else len(text)])
+    for m in (m for line in lines for m in _DATA_NAME.finditer(line)):
+        name = os.fsdecode(next(g for g in m.groups() if g is not None)).strip()
+        parts = Path(name).parts
+        if name and not Path(name).is_absolute() and ".." not in parts and "\0" not in name and name not in out:
+            out.append(name)
+    return out[:MAX_SHIPPED_FILES]
+
+
 def payload_of(path: str | os.PathLike) -> dict[str, bytes]:
-    """The plant file and its FRD data file (if it names one), keyed by path relative to the plant's
-    folder, so a worker without the library on disk can rebuild it (Dask on other machines)."""
-    from higs.batch.results import MAX_DATA_BYTES, MAX_PLANT_BYTES, frd_name_of
+    """The plant file and the data files its text names, keyed by path relative to the plant's
+    folder, so a worker without the library on disk can rebuild it (Dask on other machines).
+
+    Reads bytes only (regular files, size-limited: a FIFO or /dev/zero is never read) and parses
+    nothing: which data file the plant really uses is resolved by the worker, inside the per-plant
+    timeout (:func:`run_plant`). A mentioned file that does not exist or cannot be read is left out.
+    """
+    from higs.batch.results import MAX_DATA_BYTES, MAX_PLANT_BYTES
     from higs.errors import InputError
     from higs.io.safe_paths import read_input_bytes
 
     p = Path(path)
-    try:  # regular files only, size-limited: a FIFO or /dev/zero is not read (OSError: no payload)
-        out = {p.name: read_input_bytes(p, str(p), "", max_bytes=MAX_PLANT_BYTES)}
+    try:
+        text = read_input_bytes(p, str(p), "", max_bytes=MAX_PLANT_BYTES)
     except InputError as exc:
         raise OSError(str(exc)) from None
-    try:
-        name = frd_name_of(p)
-        if isinstance(name, str) and name and not Path(name).is_absolute() and ".." not in Path(name).parts:
-            out[name] = read_input_bytes(p.parent / name, str(p), "frd.file", max_bytes=MAX_DATA_BYTES)
-    except Exception:  # a broken file is shipped as it is; the worker reports the problem
-        pass
+    out, budget = {p.name: text}, MAX_DATA_BYTES  # all shipped data files together
+    for name in data_names_in(text):
+        try:
+            if not (p.parent / name).is_file() or (p.parent / name).stat().st_size > budget:
+                continue
+            out[name] = read_input_bytes(p.parent / name, str(p), "", max_bytes=budget)
+        except (OSError, InputError):  # the worker reports the problem if the plant needs the file
+            continue
+        budget -= len(out[name])
     return out
 
 

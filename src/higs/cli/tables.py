@@ -18,7 +18,7 @@ def _plain(cell: Any) -> str:
         return cell.plain
     if isinstance(cell, str):
         try:
-            return Text.from_markup(cell).plain
+            return Text.from_markup(cell, emoji=False).plain  # as the consoles: ":smile:" stays text
         except MarkupError:
             return cell
     return str(cell)

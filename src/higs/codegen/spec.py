@@ -131,6 +131,7 @@ class LoopSpec:
 
 def loop_spec(plant: Plant, spec: ControllerSpec, scenario: Scenario, *, sha256: str = "") -> LoopSpec:
     """The harness loop for ``plant`` and ``scenario`` with the numbers the discrete engine uses."""
+    from higs.io.names import comment_text  # the names go into C comments and the README
     from higs.lti import zoh
     from higs.sim.discrete import sample_times
 
@@ -152,4 +153,4 @@ def loop_spec(plant: Plant, spec: ControllerSpec, scenario: Scenario, *, sha256:
         and spec.delay_samples == 0
     return LoopSpec(Ad=np.asarray(Ad, float), Bd=np.asarray(Bd, float), C=np.asarray(ss.C, float),
                     seg_start=starts, seg_w=w[list(starts)], n_samples=int(t.size), pairwise=pairwise,
-                    plant_name=plant.name, plant_source=src, plant_sha256=sha256, scenario=scenario.to_dict())
+                    plant_name=comment_text(plant.name), plant_source=comment_text(src), plant_sha256=sha256, scenario=scenario.to_dict())

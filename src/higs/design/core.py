@@ -131,21 +131,18 @@ def open_loop_metrics(plant: Plant, scenario, implementation: Implementation) ->
             "iae": arr("iae"), "settled": [bool(m.settled) for m in ms]}
 
 
-MAX_DESIGN_SAMPLES = 1_000_000  # samples per scored run (the sweep keeps ~2e5 unless the resonance rule needs more)
+def _check_design_budget(plant: Plant, ctype: str, options: DesignOptions, scenario: Any,
+                         implementation: Any) -> None:
+    """Refuse a sweep past its work or measured-memory limit, before any run (:mod:`higs.design.budget`)."""
+    from higs.design.budget import check_design_budget
 
-
-def _check_design_budget(scenario: Any, implementation: Any) -> None:
-    """Refuse a sweep whose runs have more than MAX_DESIGN_SAMPLES samples each, before any run."""
-    fs = implementation.sample_rate_hz
-    n = float(scenario.duration_s) * float(fs) if fs else 0.0
-    if not n <= MAX_DESIGN_SAMPLES:
-        raise ArgumentError("scenario.duration_s", f"{scenario.duration_s:g} s at {fs:g} Hz is {n:.3g} samples per "
-                            f"scored run; at most {MAX_DESIGN_SAMPLES:.0e} expected (shorten the duration)")
+    check_design_budget(plant, ctype, options, scenario, implementation)
 
 
 def design(plant: Plant, options: DesignOptions, *, certify_result: Any = None,
            progress: Progress | None = None,
-           simulate_batch: Callable[[np.ndarray, np.ndarray], Any] | None = None) -> DesignResult:
+           simulate_batch: Callable[[np.ndarray, np.ndarray], Any] | None = None,
+           before_sweep: Callable[[], None] | None = None) -> DesignResult:
     """Design a HIGS controller for ``plant``.
 
     Parameters
@@ -155,6 +152,9 @@ def design(plant: Plant, options: DesignOptions, *, certify_result: Any = None,
     progress : callable(done, total, label), optional
     simulate_batch : callable(k_h (N, c), omega_h (N, c)) -> SweepResult-like, optional
         Replaces :func:`higs.sim.batch.sweep` (tests only).
+    before_sweep : callable(), optional
+        Called once right before the first sweep run (the shell waits there for the kernel a
+        warm-up helper compiles, :mod:`higs.design.warmup`); it does not change any result.
 
     Raises
     ------
@@ -221,7 +221,7 @@ def design(plant: Plant, options: DesignOptions, *, certify_result: Any = None,
         scenario, more = resolve_scenario(plant, options)
         implementation, extra = sweep_implementation(plant, options, scenario.duration_s)
         notes += more + extra
-        _check_design_budget(scenario, implementation)
+        _check_design_budget(plant, ctype, options, scenario, implementation)
     if options.omega_h is not None:
         omega = tuple(float(v) for v in options.omega_h)
         want = 2 if ctype == "cascade_higs" else G0.shape[0]
@@ -246,7 +246,7 @@ def design(plant: Plant, options: DesignOptions, *, certify_result: Any = None,
                                  "strictly proper plant (D = 0); give omega_h explicitly or remove D. K_h from the "
                                  f"LMI would be {', '.join(f'{k:.4g}' for k in np.atleast_1d(lmi.k_h))}")
         sweep = _time_domain_sweep(plant, ctype, lmi, G0, options, scenario, implementation, progress,
-                                   simulate_batch)
+                                   simulate_batch, before_sweep)
         if sweep.chosen is None:
             counts = ", ".join(f"{n} {r}" for r, n in sweep.rejected_counts().items())
             raise NegativeResult(f"{plant.name}: no omega_h on the grid is acceptable ({sweep.n_runs} runs: "
@@ -297,7 +297,8 @@ def design(plant: Plant, options: DesignOptions, *, certify_result: Any = None,
 
 def _time_domain_sweep(plant: Plant, ctype: str, lmi: LmiResult, G0: np.ndarray, options: DesignOptions,
                        scenario: Any, implementation: Implementation, progress: Progress | None,
-                       simulate_batch: Callable | None) -> SweepOutcome:
+                       simulate_batch: Callable | None, before_sweep: Callable[[], None] | None = None
+                       ) -> SweepOutcome:
     ss = plant.ss
     assert ss is not None
     ref = first_resonance(ss)
@@ -339,6 +340,8 @@ def _time_domain_sweep(plant: Plant, ctype: str, lmi: LmiResult, G0: np.ndarray,
                "grid_center_rad_s": list(np.asarray(lmi.k_h, float) * ref),
                "implementation": {"sample_rate_hz": implementation.sample_rate_hz,
                                   "delay_samples": implementation.delay}}
+    if before_sweep is not None:
+        before_sweep()
     return run_sweep(ctrl_type=ctype, gains_for=gains_for, grid=grid, fractions=fractions, metric=options.metric,
                      weights=options.weights, max_overshoot=options.max_overshoot,
                      refine_rounds=options.refine_rounds, simulate_batch=simulate_batch, open_loop=ol,

@@ -21,7 +21,10 @@ from higs.design.result import SweepOutcome
 
 METRICS = ("settling", "overshoot", "iae", "mix")
 MAX_FULL_GRID = 4000       # runs of the coarse stage before switching to the common-ratio grid
-CHUNK = 128                # runs per batch call (progress granularity)
+# runs per batch call (progress granularity). Below the batch kernel's wide-lane threshold (4 x 32 runs)
+# and a multiple of its narrow width (8): every call of a design runs the same lane width, so a first
+# design after install compiles one sweep kernel, not two (the results do not depend on the width)
+CHUNK = 120
 
 Progress = Callable[[int, int, str], None]
 
@@ -164,22 +167,18 @@ ROBUST_FACTOR = 1.25          # warn when a +-5 % omega_h or +-10 % k_h move wor
 def _robustness(runner: _Runner, best: int, metric: str, weights: tuple[float, float, float],
                 ol_ref: dict[str, float], max_overshoot: float | None) -> dict[str, Any]:
     """Worst score when every omega_h moves by +-r (all sign combinations up to two channels,
-    one channel at a time beyond): a choice on a narrow spike of a jagged landscape shows here."""
+    one channel at a time beyond), and when k_h moves by +-10 %: a choice on a narrow spike of a
+    jagged landscape shows here. All perturbed runs go to the batch in one call (one kernel launch)."""
     f, k, w, _ = runner.rows[best]
     c = w.size
-    out: dict[str, Any] = {}
+    groups: list[tuple[str, str, float, np.ndarray, np.ndarray]] = []   # (key, parameter, radius, K, W)
     for r in ROBUST_RADII:
         dirs = [np.array(d) for d in itertools.product((-1.0, 0.0, 1.0), repeat=c) if any(d)] if c <= 2 else \
             [s * np.eye(c)[i] for i in range(c) for s in (-1.0, 1.0)]
         W = np.array([w * (1.0 + r * d) for d in dirs])
-        K = np.repeat(k[None, :], len(W), axis=0)
         keep = [i for i in range(len(W)) if _admissible(runner.ctrl_type, k, W[i])]
-        if not keep:
-            continue
-        agg = _aggregate(runner.sim(K[keep], W[keep]))
-        sc, rs = score_runs(agg, metric, weights, ol_ref, max_overshoot)
-        out[f"{r:g}"] = {"runs": len(keep), "worst_score": float(np.nanmax(sc)) if np.any(np.isfinite(sc)) else None,
-                         "rejected": int(sum(1 for x in rs if x)), "parameter": "omega_h", "radius": r}
+        if keep:
+            groups.append((f"{r:g}", "omega_h", r, np.repeat(k[None, :], len(keep), axis=0), W[keep]))
     # the gains too: a k_h that is 10 % off (a drifting actuator gain, a rounded controller file)
     r = ROBUST_K_RADIUS
     dirs = [np.array(d) for d in itertools.product((-1.0, 0.0, 1.0), repeat=c) if any(d)] if c <= 2 else \
@@ -187,10 +186,18 @@ def _robustness(runner: _Runner, best: int, metric: str, weights: tuple[float, f
     K = np.array([k * (1.0 + r * d) for d in dirs])
     keep = [i for i in range(len(K)) if _admissible(runner.ctrl_type, K[i], w)]
     if keep:
-        agg = _aggregate(runner.sim(K[keep], np.repeat(w[None, :], len(keep), axis=0)))
-        sc, rs = score_runs(agg, metric, weights, ol_ref, max_overshoot)
-        out[f"k_h {r:g}"] = {"runs": len(keep), "worst_score": float(np.nanmax(sc)) if np.any(np.isfinite(sc)) else None,
-                             "rejected": int(sum(1 for x in rs if x)), "parameter": "k_h", "radius": r}
+        groups.append((f"k_h {r:g}", "k_h", r, K[keep], np.repeat(w[None, :], len(keep), axis=0)))
+    if not groups:
+        return {}
+    agg = _aggregate(runner.sim(np.concatenate([g[3] for g in groups]), np.concatenate([g[4] for g in groups])))
+    out: dict[str, Any] = {}
+    start = 0
+    for key, par, r, Kg, _ in groups:
+        part = {name: v[start:start + len(Kg)] for name, v in agg.items()}
+        start += len(Kg)
+        sc, rs = score_runs(part, metric, weights, ol_ref, max_overshoot)
+        out[key] = {"runs": len(Kg), "worst_score": float(np.nanmax(sc)) if np.any(np.isfinite(sc)) else None,
+                    "rejected": int(sum(1 for x in rs if x)), "parameter": par, "radius": r}
     return out
 
 

@@ -66,7 +66,7 @@ def describing_function(k_h: float, omega_h: float, omega: Any) -> np.ndarray:
     w = np.asarray(omega, dtype=float)
     if np.any(w < 0) or not np.all(np.isfinite(w)):
         raise ArgumentError("omega", "expected finite frequencies >= 0 (rad/s)")
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # t * t -> inf is the right limit
         t = k_h * w / omega_h if omega_h > 0 else np.full(w.shape, np.inf)
         re = 2.0 * np.arctan(1.0 / t) + 2.0 / (t + 1.0 / t)
         im = 2.0 * (1.0 / (1.0 + t * t) - np.arctan(t) / t)

@@ -15,7 +15,7 @@ import numpy as np
 
 from higs.controller import Controller
 from higs.display import Display
-from higs.errors import InputError
+from higs.errors import ArgumentError, InputError
 from higs.plant import Plant
 
 DF_NOTE = ("describing-function (first-harmonic, quasi-linear) argument: it predicts the loop's "
@@ -107,6 +107,7 @@ class FreqResult(Display):
     sample_rate_hz: float | None
     responses: tuple[LoopResponse, ...]
     note: str = DF_NOTE
+    omitted: tuple[str, ...] = ()  # per source: which points lie at or above Nyquist (sampled DF only)
 
     @property
     def passed(self) -> bool:
@@ -115,7 +116,7 @@ class FreqResult(Display):
     def to_dict(self) -> dict[str, Any]:
         return {"plant": self.plant, "channels": list(self.channels), "controller": self.controller,
                 "df_kind": self.df_kind, "sample_rate_hz": self.sample_rate_hz, "passed": self.passed,
-                "responses": list(self.responses), "note": self.note}
+                "responses": list(self.responses), "note": self.note, "omitted_above_nyquist": list(self.omitted)}
 
 
 # ------------------------------------------------------------------ building blocks
@@ -295,12 +296,25 @@ def frequency_response(plant: Plant, ctrl: Controller, *, sampled: bool = False,
     delay = impl.delay if sampled else 0
     closed_form = ctrl.type != "cascade_higs" and not sampled
     names = plant.output_names()
-    responses = []
+    responses, omitted = [], []
     for source, w, G in plant_response(plant, points):
         if fs:
             keep = w < np.pi * fs  # the sampled DF exists below Nyquist only
+            text = above_nyquist(source, w, keep, fs)
+            if not keep.any():
+                raise InputError(plant.source_file or plant.name, "implementation.sample_rate_hz",
+                                 f"{text}, so the sampled describing function has no point to evaluate "
+                                 "(use the continuous describing function, or a sample rate above twice the data's band)")
+            if text:
+                omitted.append(text)
             w, G = w[keep], G[keep]
-        D = controller_df(ctrl, w, sample_rate_hz=fs, delay_samples=delay)
+        try:
+            D = controller_df(ctrl, w, sample_rate_hz=fs, delay_samples=delay)
+        except ArgumentError as exc:  # the sampled DF's cost bound: name the file's field, not an argument
+            if exc.argument != "sample_rate_hz":
+                raise
+            raise InputError(plant.source_file or plant.name, "implementation.sample_rate_hz",
+                             f"{source}: {exc.expected} (the continuous describing function has no such cost)") from None
         T = closed_loop_response(G, D)
         evaluate = None
         if source == "model" and closed_form:  # refine peaks and the eigenloci minimum off the grid
@@ -315,7 +329,22 @@ def frequency_response(plant: Plant, ctrl: Controller, *, sampled: bool = False,
         responses.append(LoopResponse(source, w, G, D, T, peaks, eig))
     kind = ("sampled HIGS + zero-order hold" + (f" + {delay}-sample delay" if delay else "")
             + f" at {fs:g} Hz") if fs else "continuous HIGS"
-    return FreqResult(plant.name, names, ctrl.to_dict(), kind, fs, tuple(responses))
+    return FreqResult(plant.name, names, ctrl.to_dict(), kind, fs, tuple(responses), omitted=tuple(omitted))
+
+
+def above_nyquist(source: str, omega: np.ndarray, keep: np.ndarray, fs: float) -> str:
+    """Which points of ``source`` the sampled DF leaves out (``keep`` False): '' when none."""
+    from higs.report.numbers import num
+
+    out = np.asarray(omega, float)[~np.asarray(keep, bool)] / (2 * np.pi)
+    if out.size == 0:
+        return ""
+    span = f"{num(out.min())} Hz" if out.size == 1 else f"{num(out.min())} to {num(out.max())} Hz"
+    nyq = f"the Nyquist frequency {num(fs / 2)} Hz ({num(fs)} Hz sampling)"
+    if out.size == omega.size:
+        return f"{source}: all {omega.size} frequency points ({span}) are at or above {nyq}"
+    return (f"{source}: {out.size} of {omega.size} frequency points ({span}) are at or above {nyq} and are "
+            "left out (the sampled describing function exists below it only)")
 
 
 # ------------------------------------------------------------------ omega_h tuning from FRD

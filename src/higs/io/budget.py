@@ -23,6 +23,10 @@ from higs.errors import ArgumentError
 # (its files and plot: about 40 % more at the limit; benchmarks/bench_memory.py)
 MAX_BYTES = 1.1 * 1024**3
 MAX_SECONDS = 6 * 3600.0         # documented bound on the projected time of one run
+# output samples per loop of the continuous engine (event-driven, 1-2 ms per sample for open +
+# closed loop on the MEMS pulse on the development machine: a run at this cap takes minutes, and
+# benchmarks/bench_memory.py runs it)
+MAX_CONTINUOUS_SAMPLES = 100_000
 # the two short runs; requests below 4x the longer one pass at once. Long enough that every
 # per-sample cost has set in (at 2000/6000 samples the slope was half the one at 20000/60000)
 PROBE_SAMPLES = (20000, 60000)
@@ -83,9 +87,26 @@ def measure(run: Callable[[int], Any], samples: tuple[int, int] = PROBE_SAMPLES)
     return per, sec, max(0.0, peaks[0] - per * samples[0])
 
 
+def floor3(x: float) -> float:
+    """``x`` rounded DOWN to three significant digits (a largest accepted value stays accepted)."""
+    if not (math.isfinite(x) and x > 0):
+        return 0.0 if not x > 0 else x
+    q = 10.0 ** (math.floor(math.log10(x)) - 2)
+    v = math.floor(x / q) * q
+    return float(f"{v:.3g}") if float(f"{v:.3g}") <= x else v
+
+
+def largest(samples: float, per_unit: float | None, unit: str) -> str:
+    """'up to about N samples' or, with ``per_unit`` samples per unit of the argument, its value."""
+    if per_unit and per_unit > 0:
+        return f"the largest accepted value is {floor3(samples / per_unit):g}{unit} ({floor3(samples):.3g} samples)"
+    return f"up to about {floor3(samples):.3g} samples"
+
+
 def check_run_budget(run: Callable[[int], Any], samples: float, *, argument: str, what: str,
                      max_bytes: float = MAX_BYTES, max_seconds: float = MAX_SECONDS,
-                     probe: tuple[int, int] = PROBE_SAMPLES) -> Budget | None:
+                     probe: tuple[int, int] = PROBE_SAMPLES, max_samples: float = math.inf,
+                     per_unit: float | None = None, unit: str = "") -> Budget | None:
     """Refuse a request of ``samples`` samples whose projected peak or time is past the bounds.
 
     Parameters
@@ -98,6 +119,11 @@ def check_run_budget(run: Callable[[int], Any], samples: float, *, argument: str
         The argument named in the error (``scenario.duration_s``) and the request in words.
     probe : (int, int)
         The two probe lengths (smaller for slow engines, whose probes would cost minutes).
+    max_samples : float
+        A fixed cap on the samples (checked first, without a probe).
+    per_unit, unit : float, str
+        Samples per unit of ``argument`` (the sample rate for a duration) and the unit's suffix:
+        the error then states the largest accepted value of the argument.
 
     Returns
     -------
@@ -109,17 +135,23 @@ def check_run_budget(run: Callable[[int], Any], samples: float, *, argument: str
     ArgumentError
         The projected peak passes ``max_bytes`` or the projected time passes ``max_seconds``.
     """
-    if probing() or not samples > 4 * probe[1]:
+    if probing():
         return None
     if not math.isfinite(samples):
         raise ArgumentError(argument, f"{what}: the request needs infinitely many samples")
+    if samples > max_samples:
+        raise ArgumentError(argument, f"{what} needs {samples:.3g} samples; at most {max_samples:.3g} per run: "
+                            + largest(max_samples, per_unit, unit))
+    if not samples > 4 * probe[1]:
+        return None
     per, sec, base = measure(run, probe)
     b = Budget(samples, per, sec, base)
     if b.peak_bytes > max_bytes:
         raise ArgumentError(argument, f"{what} needs {samples:.3g} samples, about {b.peak_bytes / 2**30:.3g} GiB "
-                            f"(measured {per:.0f} bytes per sample); at most {max_bytes / 2**30:g} GiB per run "
-                            f"(up to about {max(0.0, (max_bytes - base) / max(per, 1e-9)):.3g} samples)")
+                            f"(measured {per:.0f} bytes per sample); at most {max_bytes / 2**30:g} GiB per run: "
+                            + largest(min(max_samples, max(0.0, (max_bytes - base) / max(per, 1e-9))), per_unit, unit))
     if b.seconds > max_seconds:
         raise ArgumentError(argument, f"{what} needs {samples:.3g} samples, about {b.seconds / 3600:.3g} h "
-                            f"(measured {sec * 1e6:.3g} us per sample); at most {max_seconds / 3600:g} h per run")
+                            f"(measured {sec * 1e6:.3g} us per sample); at most {max_seconds / 3600:g} h per run: "
+                            + largest(min(max_samples, max_seconds / max(sec, 1e-12)), per_unit, unit))
     return b

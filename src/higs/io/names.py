@@ -71,10 +71,20 @@ def terminal_text(text: object) -> str:
 
 
 def markup_text(text: object) -> str:
-    """:func:`terminal_text` with rich console markup (``[bold]``) escaped as well."""
+    """:func:`terminal_text` with rich console markup (``[bold]``) escaped as well.
+
+    The one function every name or text from a file (plant, channel, controller, FRD source,
+    plant file path, message) passes through before it reaches a rich table or console line; the
+    consoles run with ``emoji=False``, so ``:smile:`` stays text as well.
+    """
     from rich.markup import escape
 
     return escape(terminal_text(text))
+
+
+def comment_text(text: object) -> str:
+    """A name inside a generated C ``/* ... */`` comment: one line, and ``*/`` cannot end the comment."""
+    return terminal_text(text).replace("*/", "* /")
 
 
 _DOLLAR = re.compile(r"(?<!\\)\$")

@@ -29,7 +29,11 @@ MAX_SAMPLES = 20_000_000   # per run (memory: about 15 doubles per sample are ke
 
 
 def read_input_csv(path: str | os.PathLike, m: int) -> tuple[np.ndarray, np.ndarray]:
-    """Read ``t,w1,...`` from ``path``; returns ``(t (N,), w (N, m))``."""
+    """Read ``t,w1,...`` from ``path``; returns ``(t (N,), w (N, m))``.
+
+    Streamed: each row is checked and converted as it is read (chunks of float64), so memory stays
+    near the 8 bytes per value of the result and reading stops at the first row past MAX_ROWS.
+    """
     src = str(path)
     p = Path(path)
     import io
@@ -38,42 +42,34 @@ def read_input_csv(path: str | os.PathLike, m: int) -> tuple[np.ndarray, np.ndar
 
     if not os.path.lexists(p):
         raise InputError(src, "", "file not found")
-    rows = []
-    try:  # regular files only, size checked first; streaming: stop reading past the row limit
+    head: list[str] | None = None
+    chunks: list[np.ndarray] = []
+    buf: list[list[float]] = []
+    n = 0
+    try:  # regular files only, size checked first
         with open_input(p, src, "", max_bytes=MAX_FILE_BYTES, what="a CSV file") as raw, \
                 io.TextIOWrapper(raw, encoding="utf-8", newline="") as fh:
             for r in csv.reader(fh):
-                rows.append(r)
-                if len(rows) > MAX_ROWS + 1:
+                if not r or (len(r) == 1 and not r[0].strip()):
+                    continue  # blank lines are not rows
+                if head is None:
+                    head = _csv_header(src, r, m)
+                    continue
+                n += 1
+                if n > MAX_ROWS:
                     raise InputError(src, "rows", f"expected at most {MAX_ROWS} rows, got more")
+                buf.append(_csv_row(src, r, n + 1, head))
+                if len(buf) == 8192:  # a small Python buffer, then float64 chunks
+                    chunks.append(np.array(buf, dtype=float))
+                    buf = []
     except (UnicodeDecodeError, csv.Error) as exc:
         raise InputError(src, "", f"not a readable CSV file ({exc})") from None
-    rows = [r for r in rows if r and not (len(r) == 1 and not r[0].strip())]
-    if not rows:
+    if head is None:
         raise InputError(src, "header", "expected a header line 't,w1,...', the file is empty")
-    head = [h.strip().lower() for h in rows[0]]
-    if len(head) < 2 or head[0] != "t":
-        raise InputError(src, "header", f"expected 't,w1,...' (first column t), got {','.join(rows[0])[:60]!r}")
-    ncol = len(head) - 1
-    if ncol not in (1, m):
-        raise InputError(src, "header", f"expected 1 or {m} input columns (the plant has {m} inputs), got {ncol}")
-    data = rows[1:]
-    if len(data) < 2:
-        raise InputError(src, "rows", f"expected at least 2 data rows, got {len(data)}")
-    if len(data) > MAX_ROWS:
-        raise InputError(src, "rows", f"expected at most {MAX_ROWS} rows, got {len(data)}")
-    arr = np.empty((len(data), ncol + 1))
-    for i, r in enumerate(data):
-        if len(r) != ncol + 1:
-            raise InputError(src, f"row {i + 2}", f"expected {ncol + 1} values, got {len(r)}")
-        for j, v in enumerate(r):
-            try:
-                x = float(v)
-            except ValueError:
-                raise InputError(src, f"row {i + 2}, column {head[j]}", f"expected a number, got {v.strip()[:30]!r}") from None
-            if not math.isfinite(x):
-                raise InputError(src, f"row {i + 2}, column {head[j]}", f"expected a finite number, got {v.strip()!r}")
-            arr[i, j] = x
+    if n < 2:
+        raise InputError(src, "rows", f"expected at least 2 data rows, got {n}")
+    arr = np.concatenate([*chunks, np.array(buf, dtype=float).reshape(-1, len(head))]) if chunks \
+        else np.array(buf, dtype=float)
     t = arr[:, 0]
     bad = np.flatnonzero(np.diff(t) <= 0)
     if bad.size:
@@ -81,9 +77,35 @@ def read_input_csv(path: str | os.PathLike, m: int) -> tuple[np.ndarray, np.ndar
     if t[0] > 0:
         raise InputError(src, "row 2, column t", f"the first time must be <= 0, got {t[0]:g}")
     w = arr[:, 1:]
-    if ncol == 1 and m > 1:
+    if len(head) == 2 and m > 1:
         w = np.repeat(w, m, axis=1)
     return t, w
+
+
+def _csv_header(src: str, row: list[str], m: int) -> list[str]:
+    head = [h.strip().lower() for h in row]
+    if len(head) < 2 or head[0] != "t":
+        raise InputError(src, "header", f"expected 't,w1,...' (first column t), got {','.join(row)[:60]!r}")
+    ncol = len(head) - 1
+    if ncol not in (1, m):
+        raise InputError(src, "header", f"expected 1 or {m} input columns (the plant has {m} inputs), got {ncol}")
+    return head
+
+
+def _csv_row(src: str, row: list[str], line: int, head: list[str]) -> list[float]:
+    """One data row as floats (``line``: its 1-based row number counting the header)."""
+    if len(row) != len(head):
+        raise InputError(src, f"row {line}", f"expected {len(head)} values, got {len(row)}")
+    out = []
+    for j, v in enumerate(row):
+        try:
+            x = float(v)
+        except ValueError:
+            raise InputError(src, f"row {line}, column {head[j]}", f"expected a number, got {v.strip()[:30]!r}") from None
+        if not math.isfinite(x):
+            raise InputError(src, f"row {line}, column {head[j]}", f"expected a finite number, got {v.strip()!r}")
+        out.append(x)
+    return out
 
 
 def _positive(value: float | None, name: str, *, allow_zero: bool = False) -> None:

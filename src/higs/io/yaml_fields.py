@@ -17,6 +17,8 @@ import numpy as np
 import yaml
 
 from higs.errors import InputError
+from higs.io.yaml_fast import fast_load
+from higs.io.yaml_rows import NumberRow, half_unit_of_exponent
 from higs.plant import Implementation
 
 MAX_FILE_BYTES = 32 * 1024 * 1024
@@ -37,7 +39,7 @@ def _half_unit(text: str) -> float:
     mant, _, exp = t.partition("e")
     decimals = len(mant.split(".", 1)[1]) if "." in mant else 0
     e = int(exp) if exp else 0
-    return 0.5 * 10.0 ** (e - decimals)
+    return half_unit_of_exponent(e - decimals)
 
 
 class _Loader(yaml.SafeLoader):
@@ -47,10 +49,14 @@ class _Loader(yaml.SafeLoader):
 def _construct_number(loader: yaml.SafeLoader, node: yaml.ScalarNode) -> Any:
     text = loader.construct_scalar(node)
     if node.tag.endswith(":int"):
-        base = yaml.SafeLoader.construct_yaml_int(loader, node)
-        if isinstance(base, bool):
-            return base
-        value = PrintedFloat(base)
+        try:  # an integer past the float range (or Python's 4300-digit limit) is one error line
+            base = yaml.SafeLoader.construct_yaml_int(loader, node)
+            if isinstance(base, bool):
+                return base
+            value = PrintedFloat(base)
+        except (ValueError, OverflowError):
+            raise yaml.constructor.ConstructorError(
+                None, None, "integer too large (at most 308 digits expected)", node.start_mark) from None
     else:
         value = PrintedFloat(yaml.SafeLoader.construct_yaml_float(loader, node))
     try:
@@ -85,7 +91,16 @@ def read_yaml(path: str | os.PathLike) -> Any:
     except UnicodeDecodeError:
         raise InputError(src, "", "expected UTF-8 text (is this a binary file?)") from None
     try:
-        data = yaml.load(text, Loader=_Loader)  # noqa: S506 - _Loader is a SafeLoader subclass
+        data = fast_load(text, _Loader)  # same result; rows of numbers parsed in bulk
+    except Exception:  # not applicable or in doubt: the old path decides, with its error messages
+        data = _load_plain(text, src)
+    _check_depth(data, src)
+    return data
+
+
+def _load_plain(text: str, src: str) -> Any:
+    try:
+        return yaml.load(text, Loader=_Loader)  # noqa: S506 - _Loader is a SafeLoader subclass
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "YAML"
@@ -93,8 +108,6 @@ def read_yaml(path: str | os.PathLike) -> Any:
         raise InputError(src, where, f"invalid YAML syntax ({problem})") from None
     except RecursionError:
         raise InputError(src, "", f"nesting too deep (at most {MAX_NESTING} levels expected)") from None
-    _check_depth(data, src)
-    return data
 
 
 def _check_depth(obj: Any, src: str, depth: int = 0, seen: set[int] | None = None) -> None:
@@ -107,6 +120,10 @@ def _check_depth(obj: Any, src: str, depth: int = 0, seen: set[int] | None = Non
     if id(obj) in seen:
         return
     seen.add(id(obj))
+    if isinstance(obj, NumberRow):  # numbers only: one level below this one
+        if obj and depth + 1 > MAX_NESTING:
+            raise InputError(src, "", f"nesting too deep (at most {MAX_NESTING} levels expected)")
+        return
     for v in (obj.values() if isinstance(obj, dict) else obj):
         _check_depth(v, src, depth + 1, seen)
 
@@ -173,6 +190,10 @@ def as_matrix(obj: Any, src: str, where: str, *, max_rows: int, max_cols: int) -
     ncol = len(first)
     if ncol == 0 or ncol > max_cols:
         raise InputError(src, f"{where}[0]", f"row has {ncol} entries; 1 to {max_cols} expected")
+    if all(type(row) is NumberRow and len(row) == ncol == row.values.size for row in obj):
+        vals = np.vstack([row.values for row in obj])  # rows parsed in bulk by the loader
+        if np.isfinite(vals).all():
+            return vals, np.vstack([row.half for row in obj])
     vals = np.empty((len(obj), ncol))
     half = np.zeros((len(obj), ncol))
     for i, row in enumerate(obj):
@@ -183,6 +204,8 @@ def as_matrix(obj: Any, src: str, where: str, *, max_rows: int, max_cols: int) -
         for j, v in enumerate(row):
             vals[i, j] = as_number(v, src, f"{where}[{i}][{j}]")
             half[i, j] = getattr(v, "half_unit", 0.0)
+        if type(row) is NumberRow:  # its elements are plain floats; the loader kept their precision
+            half[i] = row.half
     return vals, half
 
 

@@ -20,20 +20,28 @@ from higs.plant import StateSpace
 _EPS = np.finfo(float).eps
 
 
+# up to this many states every frequency is a dense LAPACK LU solve with jwI - H, as it always was
+# (cheap at this size, and the small-plant verdicts keep their exact round-off); above it the
+# O(n^2) Hessenberg elimination of :mod:`higs.ni.hessenberg`
+DENSE_MAX_STATES = 60
+
+
 class Evaluator:
     """lambda_min(H(w)) and its round-off level, with one Hessenberg reduction of A.
 
+    A = Q H Q^T once (O(n^3), computed on first use); then every frequency is an O(n^2 m) solve with
+    jwI - H (:mod:`higs.ni.hessenberg`; O(n m) when A is block diagonal, as in modal form), and no
+    (frequencies x n x n) stack is ever formed (that stack was the memory of large plants).
     The round-off level is estimated, not bounded: a floor kappa * eps * (||C|| ||X|| + ||D||),
     X = (jwI - A)^-1 B, and 8x the difference to a second, independent evaluation in other
     coordinates (``alt``, usually the original ones). A worst-case backward-error bound
     (times ||A|| / dist(jw, spec A)) would hide real violations next to lightly damped modes.
     """
 
-    def __init__(self, ss: StateSpace, poles: np.ndarray, alt: StateSpace | None = None):
-        from scipy.linalg import hessenberg
+    CHUNK = 256  # frequencies per batch of the O(n m) work arrays
+    DIRECT_MAX = 2  # up to this many frequencies before the reduction exists: LU solves instead
 
-        H, Q = hessenberg(ss.A, calc_q=True)
-        self.H, self.Bq, self.Cq, self.Q = H, Q.T @ ss.B, ss.C @ Q, Q
+    def __init__(self, ss: StateSpace, poles: np.ndarray, alt: StateSpace | None = None):
         self.ss = ss
         self.Dk = ss.D - 0.5 * (ss.D + ss.D.T)  # only the skew part of D enters H(w)
         self.n = ss.n_states
@@ -43,25 +51,60 @@ class Evaluator:
         self.kappa = 100.0 * max(self.n, 1)
         self.alt = Evaluator(alt, poles) if alt is not None else None
         self.calls = 0
+        self._hess = None
+
+    def _factor(self):
+        """(H, Q, Q^T B, C Q, Q is I), computed on first use."""
+        if self._hess is None:
+            from scipy.linalg import hessenberg
+
+            H, Q = hessenberg(np.asarray(self.ss.A, float), calc_q=True)
+            self._hess = (H, Q, Q.T @ self.ss.B, self.ss.C @ Q, bool(np.array_equal(Q, np.eye(self.n))))
+        return self._hess
+
+    def _solve(self, omega: np.ndarray, left: bool = False) -> np.ndarray:
+        """(jw I - H)^-1 Q^T B per frequency, or with ``left`` C Q (jw I - H)^-1: (nf, n, m) / (nf, p, n);
+        NaN at a frequency where jw I - H is exactly singular (on an imaginary-axis pole)."""
+        from higs.ni.hessenberg import hessenberg_solve
+
+        H, _, Bq, Cq, _ = self._factor()
+        if self.n <= DENSE_MAX_STATES:
+            return self._solve_dense(H, omega, Cq.T if left else Bq, left)
+        if not left:
+            return hessenberg_solve(H, 1j * omega, Bq)
+        # Z (sI - H) = Cq is (sI - H^T) Z^T = Cq^T: reversing the state order makes H^T upper Hessenberg
+        out = hessenberg_solve(np.ascontiguousarray(H[::-1, ::-1].T), 1j * omega, Cq.T[::-1])[:, ::-1]
+        return np.swapaxes(out, 1, 2)
+
+    @staticmethod
+    def _solve_dense(H: np.ndarray, omega: np.ndarray, R: np.ndarray, left: bool) -> np.ndarray:
+        """LAPACK LU solves with jwI - H (or its transpose), one frequency at a time."""
+        n = H.shape[0]
+        out = np.full((omega.size,) + R.shape, np.nan, complex)
+        for k, w in enumerate(omega):
+            M = 1j * w * np.eye(n) - H
+            try:
+                out[k] = np.linalg.solve(M.T if left else M, R)
+            except np.linalg.LinAlgError:
+                pass
+        return np.swapaxes(out, 1, 2) if left else out
 
     def herm(self, omega: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(H(w) stack (nf, p, p), round-off floor (nf,))."""
         omega = np.atleast_1d(np.asarray(omega, float))
         self.calls += omega.size
-        eye = np.eye(self.n)
-        M = 1j * omega[:, None, None] * eye[None] - self.H[None]
-        try:
-            X = np.linalg.solve(M, np.broadcast_to(self.Bq, (omega.size,) + self.Bq.shape))
-        except np.linalg.LinAlgError:  # exactly on an imaginary-axis pole: that point is NaN
-            X = np.full((omega.size,) + self.Bq.shape, np.nan, complex)
-            for k in range(omega.size):
-                try:
-                    X[k] = np.linalg.solve(M[k], self.Bq)
-                except np.linalg.LinAlgError:
-                    pass
-        G = self.Cq[None] @ X + self.Dk[None]
+        if self.n == 0:
+            G = np.broadcast_to(self.Dk.astype(complex), (omega.size,) + self.Dk.shape)
+            xn = np.zeros(omega.size)
+        else:
+            Cq = self._factor()[3]
+            G = np.empty((omega.size,) + self.Dk.shape, complex)
+            xn = np.empty(omega.size)
+            for s0 in range(0, omega.size, self.CHUNK):  # the (nf, n, m) solutions a chunk at a time
+                X = self._solve(omega[s0:s0 + self.CHUNK])
+                G[s0:s0 + X.shape[0]] = Cq[None] @ X + self.Dk[None]
+                xn[s0:s0 + X.shape[0]] = np.linalg.norm(X, axis=(1, 2))  # Frobenius: any orthogonal coordinates
         Hs = 1j * (G - np.conj(np.swapaxes(G, 1, 2)))
-        xn = np.linalg.norm(X, axis=(1, 2))
         tol = self.kappa * _EPS * (self.normC * xn + self.normD)
         return 0.5 * (Hs + np.conj(np.swapaxes(Hs, 1, 2))), tol
 
@@ -95,19 +138,55 @@ class Evaluator:
         # only the skew part of dD enters H: the diagonal of D cannot move it
         aD = (aD0 + aD0.T) * (1 - np.eye(aD0.shape[0])) if aD0.size else 0.0
         out = np.empty(omega.size)
-        eye = np.eye(n)
-        for k, w in enumerate(omega):
-            M = 1j * w * eye - self.H
-            try:
-                Xq = np.linalg.solve(M, self.Bq)
-                Zq = np.linalg.solve(M.T, self.Cq.T).T
-            except np.linalg.LinAlgError:
-                out[k] = np.inf
-                continue
-            aX, aZ = np.abs(self.Q @ Xq), np.abs(Zq @ self.Q.T)
-            E = aC @ aX + aZ @ aA @ aX + aZ @ aB
-            out[k] = 2.0 * np.linalg.norm(E + aD, 2)
+        if n == 0:
+            out[:] = 2.0 * np.linalg.norm(aD, 2) if np.ndim(aD) == 2 else 0.0
+            return out
+        if n <= DENSE_MAX_STATES:  # one frequency at a time, exactly as it always was
+            H, Q, Bq, Cq, _ = self._factor()
+            for k, w in enumerate(omega):
+                M = 1j * w * np.eye(n) - H
+                try:
+                    Xq = np.linalg.solve(M, Bq)
+                    Zq = np.linalg.solve(M.T, Cq.T).T
+                except np.linalg.LinAlgError:
+                    out[k] = np.inf
+                    continue
+                aX, aZ = np.abs(Q @ Xq), np.abs(Zq @ Q.T)
+                E = aC @ aX + aZ @ aA @ aX + aZ @ aB
+                out[k] = 2.0 * np.linalg.norm(E + aD, 2)
+            return out
+        m, p = ss.B.shape[1], ss.C.shape[0]
+        for s0 in range(0, omega.size, self.CHUNK):
+            w = omega[s0:s0 + self.CHUNK]
+            nf = w.size
+            if self._hess is None and nf <= self.DIRECT_MAX:
+                aX, aZ = self._direct(w)  # a point or two (G(0)): LU solves are cheaper than the reduction
+            else:
+                Q, q_eye = self._factor()[1], self._factor()[4]
+                Xq, Zq = self._solve(w), self._solve(w, left=True)
+                if q_eye:  # A was already Hessenberg (e.g. block-diagonal modal form): Q = I exactly
+                    aX, aZ = np.abs(Xq), np.abs(Zq)
+                else:  # back to the given coordinates in one product each: X = Q Xq, Z = Zq Q^T
+                    aX = np.abs(Q @ Xq.transpose(1, 0, 2).reshape(n, nf * m)).reshape(n, nf, m).transpose(1, 0, 2)
+                    aZ = np.abs(Zq.reshape(nf * p, n) @ Q.T).reshape(nf, p, n)
+            E = aC[None] @ aX + (aZ.reshape(nf * p, n) @ aA).reshape(nf, p, n) @ aX + aZ @ aB[None] + aD
+            r = 2.0 * np.linalg.norm(np.where(np.isfinite(E), E, 0.0), 2, axis=(1, 2))
+            out[s0:s0 + nf] = np.where(np.all(np.isfinite(E), axis=(1, 2)), r, np.inf)
         return out
+
+    def _direct(self, omega: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(|X|, |Z|) by LU solves with jwI - A in the given coordinates (NaN where singular)."""
+        A, B, C = self.ss.A, self.ss.B, self.ss.C
+        aX = np.full((omega.size,) + B.shape, np.nan)
+        aZ = np.full((omega.size,) + C.shape, np.nan)
+        for k, w in enumerate(omega):
+            M = 1j * w * np.eye(self.n) - A
+            try:
+                aX[k] = np.abs(np.linalg.solve(M, B))
+                aZ[k] = np.abs(np.linalg.solve(M.T, C.T).T)
+            except np.linalg.LinAlgError:
+                pass
+        return aX, aZ
 
     def lam_min(self, w: float) -> float:
         Hs, _ = self.herm(np.array([w]))

@@ -91,8 +91,9 @@ def _square_or_fail(plant: Plant) -> None:
                          f"NI needs a square plant (as many outputs as inputs); got {p} outputs x {m} inputs")
 
 
-# the NI-lemma SDP is solved up to this many states; above it only an explicit certificate is
-# built (and checked), else the verdict rests on the frequency test (measured: 100 states 60 s, 1.7 GB)
+# an explicit certificate is tried first at every size; the NI-lemma SDP is solved (when that fails)
+# up to this many states; above it the verdict rests on the frequency test (measured: 100 states
+# 60 s, 1.7 GB for the SDP)
 SDP_MAX_STATES = 60
 
 
@@ -118,6 +119,10 @@ def one_blas_thread():
         import contextlib
 
         return contextlib.nullcontext()
+    # threadpoolctl limits only the libraries already loaded: load scipy's own BLAS/LAPACK first
+    # (measured: a 200-state Hessenberg reduction took 3.4 s with threaded BLAS on a loaded host, 0.02 s without)
+    import scipy.linalg  # noqa: F401
+
     return threadpool_limits(limits=1, user_api="blas")
 
 
@@ -163,11 +168,12 @@ def certify_ss(ss: StateSpace, *, want_lmi: bool = True) -> dict:
     t = time.perf_counter()
     lmi_skipped = ""
     if want_lmi and is_ni and st.minimal and ss.n_states:
-        why_not = ""
-        if ss.n_states <= SDP_MAX_STATES:
+        # the explicit modal certificate first, at every size (O(n^3), no SDP, checked in the original
+        # coordinates by the same rule as an SDP solution); the SDP only when none is verified and
+        # n <= SDP_MAX_STATES (it costs ~n^4.5 time, n^3.6 memory)
+        cert, why_not = _explicit_certificate(ss, co, st.det_ok)
+        if cert is None and ss.n_states <= SDP_MAX_STATES:
             cert = certify_lmi(ss, co, det_ok=st.det_ok)
-        else:  # the SDP costs ~n^4.5 time, n^3.6 memory: only an explicit, independently checked Y
-            cert, why_not = _explicit_certificate(ss, co, st.det_ok)
         if cert is None:
             lmi_skipped = (f"lmi: skipped (n > {SDP_MAX_STATES}): verdict rests on the exact frequency test "
                            "and the residue checks")
@@ -285,7 +291,8 @@ def certify(plant: Plant) -> CertifyResult:
         else:
             summary = f"NI, not strictly NI ({core['strict_detail']})."
         if cert is not None and cert.verified:
-            summary += f" NI-lemma certificate verified (||B + AYC^T||/||B|| = {cert.rel_residual:.2g})."
+            how = "explicit modal construction, no SDP" if "no SDP" in cert.solver_status else "SDP"
+            summary += f" NI-lemma certificate verified ({how}; ||B + AYC^T||/||B|| = {cert.rel_residual:.2g})."
         elif not ss.n_states:
             summary += " No states: G = D is symmetric, so NI holds trivially."
         elif core["lmi_skipped"]:

@@ -52,6 +52,8 @@ class PoleSet:
     clusters: tuple[PoleCluster, ...]
     Ab: np.ndarray  # balanced A (exact similarity by powers of 2)
     d: np.ndarray  # x = diag(d) x_b
+    VL: np.ndarray | None = None  # left / right unit eigenvectors of Ab (columns, as eig gives them)
+    VR: np.ndarray | None = None
 
     def of(self, kind: str) -> list[PoleCluster]:
         return [c for c in self.clusters if c.classification == kind]
@@ -118,6 +120,26 @@ def schur_cluster(Ab: np.ndarray, lam: np.ndarray, members: list[int]):
     return T11, Z[:, :k], L, pn
 
 
+def cluster_projector(ps: PoleSet, members: list[int]):
+    """(T11, Z1, L, ||P||) of a cluster's invariant subspace, as :func:`schur_cluster` gives them.
+
+    One simple pole takes them from its eigenvectors, P = v w^H / (w^H v): Z1 = v / ||v||,
+    L = ||v|| w^H / (w^H v), ||P|| = ||v|| ||w|| / |w^H v| (the same quantities as the ordered Schur
+    form's in exact arithmetic, O(n) instead of O(n^3) per pole); only clusters of several poles
+    need the ordered Schur form.
+    """
+    if len(members) == 1 and ps.VL is not None and ps.VR is not None:
+        i = members[0]
+        v, w = ps.VR[:, i], ps.VL[:, i]
+        nv, nw = np.linalg.norm(v), np.linalg.norm(w)
+        s = np.vdot(w, v)
+        if nv > 0 and nw > 0 and abs(s) > 0:
+            Z1 = (v / nv)[:, None]
+            L = (nv / s) * w.conj()[None, :]
+            return np.array([[ps.poles[i]]], complex), Z1, L, float(nv * nw / abs(s))
+    return schur_cluster(ps.Ab, ps.poles, list(members))
+
+
 def _jordan_index(N: np.ndarray, tol: float) -> int:
     """Smallest q with ||N^q|| <= tol^q-level (0 when not nilpotent within tolerance up to q = k)."""
     k = N.shape[0]
@@ -170,7 +192,7 @@ def classify_poles(A: np.ndarray) -> PoleSet:
         for i in g:
             radius[i] = max(clusters[-1].radius, clusters[-1].spread)
     clusters.sort(key=lambda c: (abs(c.center), c.center.imag))
-    return PoleSet(lam, radius, tuple(clusters), Ab, d)
+    return PoleSet(lam, radius, tuple(clusters), Ab, d, VL, VR)
 
 
 def _cluster(Ab, lam, g, r, nA, scale) -> PoleCluster:

@@ -9,8 +9,9 @@ checked here, each against its own round-off radius:
 - a double pole at the origin: NI needs M2 = lim s^2 G(s) Hermitian PSD;
 - a non-semisimple pole on the axis (or a Jordan chain longer than 2 at the origin) is not NI.
 
-The residues come from the spectral projector P = Z1 L of the cluster's invariant subspace (ordered
-Schur form), which stays well conditioned when the eigenvectors are not.
+The residues come from the spectral projector P = Z1 L of the cluster's invariant subspace: from the
+left and right eigenvectors for one simple pole (P = v w^H / (w^H v)), from an ordered Schur form
+for a cluster of several poles (it stays well conditioned when their eigenvectors are not).
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from higs.ni.poles import SAFETY, PoleSet, classify_poles, schur_cluster
+from higs.ni.poles import SAFETY, PoleSet, classify_poles, cluster_projector
 from higs.ni.result import Check
 
 _EPS = np.finfo(float).eps
@@ -37,14 +38,15 @@ class AxisResult:
     axis_freqs: tuple[float, ...]
 
 
-def _residue(ps: PoleSet, Bb, Cb, members, power: int):
+def _residue(ps: PoleSet, Bb, Cb, members, power: int, nA: float | None = None):
     """(C P B or C P N B, its round-off radius, ||P||): residue (power 0) or s^2 coefficient (power 1)."""
-    res = schur_cluster(ps.Ab, ps.poles, list(members))
+    res = cluster_projector(ps, list(members))
     if res is None:
         return None
     T11, Z1, L, pn = res
     n = ps.Ab.shape[0]
-    nA = max(np.linalg.norm(ps.Ab, 2), 1e-300)
+    if nA is None:  # ||Ab||_2 is an O(n^3) SVD: callers with many clusters pass it
+        nA = max(np.linalg.norm(ps.Ab, 2), 1e-300)
     others = np.delete(ps.poles, list(members))
     c = np.trace(T11) / len(members)
     gap = float(np.min(np.abs(others - c))) if others.size else nA
@@ -94,8 +96,9 @@ def axis_checks(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> AxisResult:
         worst, where, rad_w, skew_w = np.inf, None, 0.0, 0.0
         notes: list[str] = []
         n_wrong = len(causes)
+        nA = max(np.linalg.norm(ps.Ab, 2), 1e-300)
         for c in axis:
-            out = _residue(ps, Bb, Cb, c.members, 0)
+            out = _residue(ps, Bb, Cb, c.members, 0, nA)
             if out is None:
                 undecided.append(f"residue at {c.center.imag:.6g} rad/s: cluster not separable")
                 continue
@@ -160,11 +163,12 @@ def hidden_modes(ps: PoleSet, B: np.ndarray, C: np.ndarray) -> list[tuple[comple
     Bb, Cb = B / ps.d[:, None], C * ps.d[None, :]
     n = ps.Ab.shape[0]
     nA = max(np.linalg.norm(ps.Ab, 2), 1e-300)
+    nBb, nCb = np.linalg.norm(Bb, 2), np.linalg.norm(Cb, 2)
     out = []
     for c in ps.clusters:
         if c.center.imag < 0:
             continue  # the conjugate cluster says the same
-        res = schur_cluster(ps.Ab, ps.poles, list(c.members))
+        res = cluster_projector(ps, list(c.members))
         if res is None:
             continue
         T11, Z1, L, pn = res
@@ -183,8 +187,8 @@ def hidden_modes(ps: PoleSet, B: np.ndarray, C: np.ndarray) -> list[tuple[comple
         LB, CZ = L @ Bb, Cb @ Z1
         sc = np.linalg.svd(LB, compute_uv=False) if LB.size else np.zeros(0)
         so = np.linalg.svd(CZ, compute_uv=False) if CZ.size else np.zeros(0)
-        ctr = float(sc[k - 1]) / max(np.linalg.norm(L, 2) * np.linalg.norm(Bb, 2), 1e-300) if sc.size >= k else 0.0
-        obs = float(so[k - 1]) / max(np.linalg.norm(Cb, 2) * np.linalg.norm(Z1, 2), 1e-300) if so.size >= k else 0.0
+        ctr = float(sc[k - 1]) / max(np.linalg.norm(L, 2) * nBb, 1e-300) if sc.size >= k else 0.0
+        obs = float(so[k - 1]) / max(nCb * np.linalg.norm(Z1, 2), 1e-300) if so.size >= k else 0.0
         lvl = SAFETY * _EPS * (n + nA * pn / max(gap, 1e-300))
         # a badly conditioned realization (cond(T) = 1e6) can put a visible mode below this level too:
         # its L B is then smaller than what eps-rounding of B moves it, i.e. the data cannot tell it

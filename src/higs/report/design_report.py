@@ -63,6 +63,22 @@ def sweep_figure(result: Any, names: tuple[str, ...], reference: Any = None):
     return fig
 
 
+def _envelope(t: np.ndarray, y: np.ndarray, buckets: int = 1000) -> tuple[np.ndarray, np.ndarray]:
+    """At most ~2 ``buckets`` + a few samples of a long trace: each bucket's minimum and maximum, in time
+    order. A plot a few hundred pixels wide looks the same (every peak is kept), and drawing it and
+    placing the legend no longer scale with the run length."""
+    n = t.size
+    k = n // buckets
+    if k < 4:
+        return t, y
+    m = buckets * k
+    block = y[:m].reshape(buckets, k)
+    base = np.arange(buckets) * k
+    idx = np.unique(np.concatenate([base + block.argmin(axis=1), base + block.argmax(axis=1),
+                                    np.arange(m, n), [0, n - 1]]))
+    return t[idx], y[idx]
+
+
 def response_figure(comparison: Any, names: tuple[str, ...]):
     """Each output: the whole run and a zoom on the first edge; open loop, design, reference."""
     import matplotlib
@@ -92,7 +108,8 @@ def response_figure(comparison: Any, names: tuple[str, ...]):
         for ax, (title, t0, t1) in zip(axes[i], windows):
             for tr, label, kw in runs:
                 m = (tr.t >= t0) & (tr.t <= t1)
-                ax.plot(tr.t[m] * 1e3, tr.y[m, i], label=label, **kw)
+                tt, yy = _envelope(tr.t[m], tr.y[m, i])
+                ax.plot(tt * 1e3, yy, label=label, **kw)
             ax.set_xlabel("time [ms]")  # one time-axis label style in every plot
             ax.set_ylabel(f"output {names[i] if i < len(names) else f'y{i + 1}'} (plant units)")
             ax.grid(True, alpha=0.3)
@@ -228,8 +245,8 @@ def write_report(out_dir: str | Path, plant: Any, result: Any, options: Any, com
         plt.close(fig)
         images.append(("sweep.png", "Score against omega_h per channel"))
     if comparison is not None:
-        fig = response_figure(comparison, names)
-        written.append(save_figure(fig, out / "response.png", dpi=110, bbox_inches="tight"))
+        fig = response_figure(comparison, names)  # laid out by tight_layout: no second (bbox) layout pass
+        written.append(save_figure(fig, out / "response.png", dpi=110))
         plt.close(fig)
         images.append(("response.png", f"{comparison.scenario.kind} response: open loop, design, reference"))
     paras = narrative(plant, result, comparison)

@@ -224,7 +224,7 @@ def write_freq_report(result: Any, out_dir: str | Path) -> dict[str, Path]:
             f"Controller: {ctrl['type']}, k_h = {ctrl['k_h']}, omega_h = {ctrl['omega_h']} rad/s; "
             f"describing function of the {result.df_kind}.",
             "Closed loop: positive feedback, y = (I - G(jw) D(jw))^-1 G(jw) d, d at the plant input.", ""]
-    tail = ["", f"Note: {result.note}.", ""]
+    tail = ["", *(f"Note: {t}." for t in getattr(result, "omitted", ())), f"Note: {result.note}.", ""]
     md = head + ["![open vs closed loop](bode.png)", ""] + peak_lines(result) + \
         [""] + [f"![{n}]({n})" for n in figs if n != "bode.png"] + tail
     paths["report.md"] = write_text(out / "report.md", "\n".join(md) + "\n")
@@ -233,6 +233,7 @@ def write_freq_report(result: Any, out_dir: str | Path) -> dict[str, Path]:
     body.append(_html_table(result))
     body += [f"<p>{html.escape(s[2:])}</p>" for s in peak_lines(result) if s.startswith("- ")]
     body += [_img(pngs[n], n) for n in figs if n != "bode.png"]
+    body += [f"<p><em>Note: {html.escape(t)}.</em></p>" for t in getattr(result, "omitted", ())]
     body.append(f"<p><em>Note: {html.escape(result.note)}.</em></p>")
     page = ("<!DOCTYPE html><html><head><meta charset='utf-8'><title>higs freq</title><style>"
             "body{font-family:sans-serif;max-width:1100px;margin:auto}table{border-collapse:collapse}"

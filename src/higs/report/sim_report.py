@@ -152,6 +152,7 @@ def metrics_table(result: Any):
     """A rich table: open vs closed loop per output, every number with its unit."""
     from rich.table import Table
 
+    from higs.io.names import markup_text  # output names from the plant file
     from higs.report.numbers import num, vs_scale
 
     def ms(v):
@@ -166,7 +167,7 @@ def metrics_table(result: Any):
             st = ms(m.settling_time_s) + ("" if m.settled in (None, True) else "+")
             ovs = "-" if m.overshoot_pct is None else num(m.overshoot_pct, 3)
             # a final value below the round-off of the run's peak is 0 (not 5.231e-61)
-            tab.add_row(m.output if name == "open" else "", name, num(m.peak), ovs, st, ms(m.rise_time_s),
+            tab.add_row(markup_text(m.output) if name == "open" else "", name, num(m.peak), ovs, st, ms(m.rise_time_s),
                         num(m.iae), vs_scale(m.final_value, max(ol.peak, cl.peak)))
     return tab
 

@@ -1,7 +1,11 @@
 """Speed figures of the simulation engine (``higs bench``, ``benchmarks/bench_sim.py``).
 
-- ``single_steps_per_s``: one 1 s run of the MEMS loop at 80 kHz (80 001 samples, full
-  trajectory stored into preallocated buffers), after compilation; median of the kernel call.
+- ``single_steps_per_s``: one 1 s run of the MEMS loop at 80 kHz (80 001 samples), storing the
+  arrays ``simulate`` keeps (x, y, u, x_h, e, mode) into preallocated buffers, after compilation;
+  median of the kernel call: the kernel generated for the plant's shape
+  (:mod:`higs.sim.codegen_single`; the loop kernel above 16 states), ``single_kernel`` names it.
+  ``single_yu_steps_per_s``: the same run storing only y and u (what a caller that looks at the
+  response asks for).
 - ``single_run_wall_s``: the same through :func:`simulate_discrete` (ZOH, arrays, Trajectory).
 - ``batch_sim_steps_per_s``: :func:`higs.sim.batch.sweep` over 256 runs with omega_h spread
   log-uniformly over 0.1x..10x the paper's, 1 s each, metrics on the fly; median over repeats.
@@ -60,6 +64,9 @@ class BenchResult:
     fma_peak_flops_per_s_per_thread: float | None = None
     batch_fraction_of_fma_peak: float | None = None
     single_fraction_of_fma_peak: float | None = None
+    single_kernel: str = ""
+    single_yu_steps_per_s: float | None = None
+    single_yu_vs_reference: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -149,29 +156,22 @@ def _python_control_rate(ss, ctrl, imp, steps: int = 2000) -> float | None:
     return steps / (time.perf_counter() - t0)
 
 
-def _single_kernel(ss, ctrl, sc, imp):
-    """A closure running the single-run kernel into preallocated buffers, and its sample count.
+def _single_kernel(ss, ctrl, sc, imp, store=None):
+    """A closure running the single-run kernel into preallocated buffers, its sample count and
+    the reference loop's arguments (``store``: the arrays written, default those ``simulate`` keeps).
 
     Buffers are allocated once: the figure is the loop, not the page faults of fresh memory.
     """
-    from higs.sim import kernels
-    from higs.sim.discrete import loop_arrays
+    from higs.sim.discrete import STORE_ALL, loop_arrays, loop_runner
 
-    Ad, Bd, t, w, x0, ctype, k_h, Tom, delay, limit, ybound = loop_arrays(ss, ctrl, sc, imp)
-    N, n, m, p, c = t.size, ss.n_states, ss.n_inputs, ss.n_outputs, k_h.size
+    arrays = loop_arrays(ss, ctrl, sc, imp)
+    Ad, Bd, t, w, x0, ctype, k_h, Tom, delay, limit, ybound = arrays
+    # the generated kernel whatever the run's length (the engine picks it for long runs)
+    run, _ = loop_runner(ss, arrays, STORE_ALL if store is None else store, generated=True)
     C = np.ascontiguousarray(ss.C)
-    D = np.ascontiguousarray(ss.D, float)
-    X, Y, U = np.empty((N, n)), np.empty((N, p)), np.empty((N, m))
-    XH, E, M = np.empty((N, c)), np.empty((N, c)), np.empty((N, c), np.int8)
-    if ctype == 1 and (n, m, p, delay) == (4, 2, 2, 0):
-        def run():
-            kernels.loop_n4m2(Ad, Bd, C, w, k_h, Tom, limit, x0, ybound, X, Y, U, XH, M)
-    else:
-        def run():
-            kernels.loop_generic(Ad, Bd, C, D, w, ctype, k_h, Tom, delay, limit, x0, ybound, X, Y, U, XH, E, M)
     bw = np.ascontiguousarray(w @ Bd.T)
     ref = (Ad, Bd, C, bw, ctype, k_h, Tom, limit, x0)
-    return run, N, ref
+    return run, t.size, ref
 
 
 def _child_rss(runs, plant_path, controller_path) -> float | None:
@@ -205,15 +205,18 @@ def run_benchmark(*, repeats: int = 7, runs: int = 256, measure_rss: bool = True
     say("compiling")
     simulate_discrete(ss, ctrl, sc, imp)
     single, N, ref = _single_kernel(ss, ctrl, sc, imp)
+    single_yu = _single_kernel(ss, ctrl, sc, imp, ("y", "u"))[0]
     single()
+    single_yu()
     bk.reference_loop(*ref)
     bk.fma_peak(1000, 1)
     args = sweep_args(runs, 1.0, plant_path, controller_path)
     res = sweep(*args, threads=threads)
     say("timing")
-    times = {"single": [], "ref": [], "batch": [], "fma": []}
+    times = {"single": [], "single_yu": [], "ref": [], "batch": [], "fma": []}
     for _ in range(repeats):
         times["single"].append(_median_time(single, 1))
+        times["single_yu"].append(_median_time(single_yu, 1))
         times["ref"].append(_median_time(lambda: bk.reference_loop(*ref), 1))
         times["batch"].append(_median_time(lambda: sweep(*args, threads=threads), 1))
         times["fma"].append(bk.fma_peak(2_000_000, 1))
@@ -236,8 +239,9 @@ def run_benchmark(*, repeats: int = 7, runs: int = 256, measure_rss: bool = True
     except OSError:
         load = None
     ctype = {"higs": 1, "multi_higs": 1, "cascade_higs": 2}[ctrl.type]
-    kern = (f"generated n{ss.n_states} m{ss.n_inputs} p{ss.n_outputs} ctype{ctype} delay{int(imp.delay_samples or 0)}"
-            if ss.n_states <= cg.MAX_STATES else "loop kernel (_chunk)")
+    blocked = " blocked" if cg.kernel_kind(ss.n_states) == "blocked" else ""
+    kern = (f"generated{blocked} n{ss.n_states} m{ss.n_inputs} p{ss.n_outputs} ctype{ctype} "
+            f"delay{int(imp.delay_samples or 0)}")
     return BenchResult(
         single_steps_per_s=single_rate, single_run_wall_s=t_wall,
         batch_sim_steps_per_s=batch_rate, batch_runs=runs, batch_steps_per_run=res.steps,
@@ -251,4 +255,14 @@ def run_benchmark(*, repeats: int = 7, runs: int = 256, measure_rss: bool = True
         reference_generic_steps_per_s=ref_rate, single_vs_reference=single_rate / ref_rate,
         batch_vs_reference=batch_rate / ref_rate, flops_per_step=flops, fma_peak_flops_per_s_per_thread=peak,
         batch_fraction_of_fma_peak=batch_rate * flops / (peak * n_thr),
-        single_fraction_of_fma_peak=single_rate * flops / peak)
+        single_fraction_of_fma_peak=single_rate * flops / peak,
+        single_kernel=_single_kernel_name(ss, ctype, int(imp.delay_samples or 0)),
+        single_yu_steps_per_s=N / med["single_yu"], single_yu_vs_reference=N / med["single_yu"] / ref_rate)
+
+
+def _single_kernel_name(ss, ctype: int, delay: int) -> str:
+    from higs.sim import codegen_single as cs
+
+    if ss.n_states > cs.MAX_STATES:
+        return "loop kernel (loop_generic)"
+    return f"generated n{ss.n_states} m{ss.n_inputs} p{ss.n_outputs} ctype{ctype} delay{delay}"

@@ -10,7 +10,9 @@ so numba's ``cache=True`` keeps the machine code between processes.
 
 The update equations are those of :func:`higs.sim.kernels_batch._chunk` (same flush of tiny
 states every 32 samples, same projection), so results agree with it and with single runs to
-round-off; with ``contract=False`` nothing is fused (the same bits on every CPU).
+round-off; with ``contract=False`` nothing is fused (the same bits on every CPU). Plants of more
+than ``MAX_STATES`` states get the register-blocked kernels of :mod:`higs.sim.codegen_blocked`
+(same signature, same metrics pass, loops over the state index instead of unrolled sums).
 """
 
 from __future__ import annotations
@@ -22,8 +24,8 @@ import sys
 from pathlib import Path
 
 VERSION = "1"
-# Larger plants use the loop kernel of kernels_batch: the unrolled source grows as n^2 and LLVM's
-# compile time faster (44 states: 113 KB of source, several CPU minutes to compile).
+# Larger plants use the register-blocked kernels of codegen_blocked: the unrolled source grows as
+# n^2 and the compile time faster (44 states: 113 KB of source, several CPU minutes to compile).
 MAX_STATES = 16
 
 
@@ -151,6 +153,17 @@ def source(n: int, m: int, p: int, ctype: int, delay: int, contract: bool, L: in
         emit(5, f"n{i} = ({ax}) + ({bu})")
     for i in range(p):
         emit(5, f"z{i} = {_sum([f'c{i}_{j} * n{j}' for j in range(n)])}")
+    emit_higs(emit, at, ctype, c)
+    for i in range(n):
+        emit(5, f"{at(f'x{i}')} = n{i}")
+    for i in range(p):
+        emit(5, f"{at(f'y{i}')} = z{i}")
+    emit_metrics_and_end(emit, at, p, L, YB)
+    return "\n".join(lines) + "\n"
+
+
+def emit_higs(emit, at, ctype: int, c: int) -> None:
+    """HIGS update of one lane from ``hs*`` (state), ``ys*`` (y now) and ``z*`` (y next)."""
     if ctype == 1:
         for i in range(c):
             emit(5, f"q{i} = {at(f'k{i}')} * z{i}")
@@ -161,10 +174,10 @@ def source(n: int, m: int, p: int, ctype: int, delay: int, contract: bool, L: in
         emit(5, f"q1 = {at('k1')} * v1")
         emit(5, f"{at('h1')} = min(max(hs1 + {at('t1')} * hs0, min(0.0, q1)), max(0.0, q1))")
         emit(5, f"{at('h0')} = v1")
-    for i in range(n):
-        emit(5, f"{at(f'x{i}')} = n{i}")
-    for i in range(p):
-        emit(5, f"{at(f'y{i}')} = z{i}")
+
+
+def emit_metrics_and_end(emit, at, p: int, L: int, YB: int) -> None:
+    """Metrics pass over the block buffer of y (at ``YB``), segment ends and the outputs."""
     emit(3, "for kk in range(nb):  # metrics of the block, from the buffer")
     emit(4, "kf1 = k + kk + 1.0")
     emit(4, f"yo = {YB} + kk * {p * L}")
@@ -174,11 +187,13 @@ def source(n: int, m: int, p: int, ctype: int, delay: int, contract: bool, L: in
         emit(5, f"d{i} = yv{i} - {at(f'lv{i}')}")
         emit(5, f"a{i} = abs(d{i})")
         emit(5, f"{at(f'iae{i}')} += a{i} * T")
-        emit(5, f"{at(f'last{i}')} = max({at(f'last{i}')}, (a{i} > {at(f'bd{i}')}) * kf1 - 1.0)")
+        # selects, not max((a > bd) * kf1 - 1) or a product of flags: the same values (k only
+        # grows), but LLVM vectorizes selects cheaply (measured 1.27-1.34x on the MEMS sweep kernel)
+        emit(5, f"{at(f'last{i}')} = kf1 - 1.0 if a{i} > {at(f'bd{i}')} else {at(f'last{i}')}")
         emit(5, f"{at(f'over{i}')} = max({at(f'over{i}')}, {at(f'sg{i}')} * d{i})")
         emit(5, f"{at(f'peak{i}')} = max({at(f'peak{i}')}, abs(yv{i}))")
-    inside = " * ".join(f"(abs(yv{i}) <= ybound)" for i in range(p))
-    emit(5, f"{at('okf')} = {at('okf')} * {inside}")
+    inside = " & ".join(f"(abs(yv{i}) <= ybound)" for i in range(p))
+    emit(5, f"{at('okf')} = {at('okf')} if {inside} else 0.0")
     emit(3, "k += nb")
     emit(2, f"for l in range({L}):")
     for i in range(p):
@@ -195,7 +210,6 @@ def source(n: int, m: int, p: int, ctype: int, delay: int, contract: bool, L: in
         emit(2, f"o_iae[l, {i}] = {at(f'iae{i}')}")
         emit(2, f"o_peak[l, {i}] = {at(f'peak{i}')}")
         emit(2, f"o_settled[l, {i}] = settled[{i}, l]")
-    return "\n".join(lines) + "\n"
 
 
 _LOADED: dict[tuple, object] = {}
@@ -211,15 +225,32 @@ def _write(folder: Path, name: str, src: str) -> Path:
     return path
 
 
-def chunk_kernel(n: int, m: int, p: int, ctype: int, delay: int, lanes: int, contract: bool = False):
-    """The generated chunk kernel for this shape (written and imported on first use)."""
+def kernel_kind(n: int) -> str:
+    """``"unrolled"`` for up to ``MAX_STATES`` states, ``"blocked"`` (loops over the state index) above."""
+    return "unrolled" if n <= MAX_STATES else "blocked"
+
+
+def chunk_kernel(n: int, m: int, p: int, ctype: int, delay: int, lanes: int, contract: bool = False,
+                 kind: str | None = None):
+    """The generated chunk kernel for this shape (written and imported on first use).
+
+    ``kind``: ``"unrolled"`` or ``"blocked"`` (:mod:`higs.sim.codegen_blocked`); by default
+    :func:`kernel_kind` of ``n``.
+    """
+    kind = kind or kernel_kind(n)
     key = (n, m, p, ctype, delay, contract, lanes)
-    fn = _LOADED.get(key)
+    fn = _LOADED.get(key + (kind,))
     if fn is not None:
         return fn
-    src = source(*key)
+    if kind == "blocked":
+        from higs.sim import codegen_blocked
+
+        src = codegen_blocked.source(*key)
+    else:
+        src = source(*key)
     tag = hashlib.sha1(src.encode()).hexdigest()[:10]
-    name = f"higs_sweep_n{n}m{m}p{p}c{ctype}d{delay}L{lanes}{'f' if contract else 'x'}_v{VERSION}_{tag}"
+    pre = "higs_sweepb" if kind == "blocked" else "higs_sweep"
+    name = f"{pre}_n{n}m{m}p{p}c{ctype}d{delay}L{lanes}{'f' if contract else 'x'}_v{VERSION}_{tag}"
     try:
         path = _write(cache_dir(), name, src)
     except OSError:             # read-only home: a private temporary folder (no reuse across processes)
@@ -230,5 +261,5 @@ def chunk_kernel(n: int, m: int, p: int, ctype: int, delay: int, lanes: int, con
     mod = importlib.util.module_from_spec(spec)
     sys.modules[name] = mod     # numba's cache locates the function through its module
     spec.loader.exec_module(mod)
-    _LOADED[key] = mod.chunk
+    _LOADED[key + (kind,)] = mod.chunk
     return mod.chunk

@@ -221,12 +221,13 @@ class LoopModel:
         M = np.zeros((nv, nv))
         M[:n] = A @ Xrow + B @ U
         M[n + nh:, n + nh:] = self.exo.S
-        for j in range(nh):   # in element order: the cascade's e_2 derivative needs row 0 first
-            if modes[j] == MODE_INTEGRATOR:
-                M[n + j] = self.om[j] * E[j]
-            else:
-                M[n + j] = self.k[j] * (E[j] @ M)
-        dE = E @ M
+        with np.errstate(over="ignore", invalid="ignore"):  # huge gains: the engine refuses a non-finite M in one line
+            for j in range(nh):   # in element order: the cascade's e_2 derivative needs row 0 first
+                if modes[j] == MODE_INTEGRATOR:
+                    M[n + j] = self.om[j] * E[j]
+                else:
+                    M[n + j] = self.k[j] * (E[j] @ M)
+            dE = E @ M
         blocks = tuple(b for b in (slice(0, n), slice(n, n + nh), slice(n + nh, nv)) if b.stop > b.start)
         bmat = np.zeros((nv, len(blocks)))
         for i, b in enumerate(blocks):

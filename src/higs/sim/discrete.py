@@ -96,33 +96,100 @@ def loop_arrays(ss: StateSpace, controller: Controller | None, scenario: Scenari
     return Ad, Bd, t, w, x0, ctype, k_h, Tom, delay, limit, ybound
 
 
+STORE_ALL = ("x", "y", "u", "x_h", "e", "mode")   # the arrays of a Trajectory a run can store
+# A run with fewer multiply-adds than this (samples x n (n + m)) runs the precompiled hand-written
+# kernels: compiling a generated variant (seconds, once per machine and shape) would cost more
+# than it saves. Both give the same bits, so the choice changes only the speed.
+GENERATED_MIN_WORK = 1_000_000
+
+
+def loop_runner(ss: StateSpace, arrays, store=STORE_ALL, generated: bool | None = None):
+    """A closure running the loop into preallocated buffers, and the buffers.
+
+    ``arrays`` is what :func:`loop_arrays` returns; ``store`` names the arrays the caller needs
+    (a subset of :data:`STORE_ALL`). Plants of up to ``codegen_single.MAX_STATES`` states run a
+    kernel generated for their shape that writes only those (``generated=None``: when the run
+    has at least :data:`GENERATED_MIN_WORK` multiply-adds); other runs
+    :func:`higs.sim.kernels.loop_n4m2` or :func:`~higs.sim.kernels.loop_generic`, which write
+    everything. ``run()`` returns (samples, projections, diverged); the buffers are a dict of the
+    stored arrays (one row per sample).
+    """
+    from higs.sim import codegen_single as cs
+    from higs.sim import kernels
+
+    bad = set(store) - set(STORE_ALL)
+    if bad:
+        raise ArgumentError("store", f"expected names among {', '.join(STORE_ALL)}, got {', '.join(sorted(bad))}")
+    Ad, Bd, t, w, x0, ctype, k_h, Tom, delay, limit, ybound = arrays
+    N, n, m, p, nh = t.size, ss.n_states, ss.n_inputs, ss.n_outputs, k_h.size
+    C = np.ascontiguousarray(ss.C, float)
+    D = np.ascontiguousarray(ss.D, float)
+    asked = set(store) if nh else set(store) - {"x_h", "e", "mode"}
+    want = set(asked)
+    if generated is None:
+        generated = N * n * (n + m) >= GENERATED_MIN_WORK
+    hand = n > cs.MAX_STATES or not generated
+    if hand:
+        want |= {"x", "y", "u", "x_h", "e", "mode"} if nh else {"x", "y", "u"}
+    kern = {"x": "x" in want, "y": "y" in want or ("e" in want and ctype == 1), "u": "u" in want,
+            "h": bool(want & {"x_h", "mode"}), "e": "e" in want and ctype == 2}
+    none = np.empty((0, 0))
+    X = np.empty((N, n)) if kern["x"] else none
+    Y = np.empty((N, p)) if kern["y"] else none
+    U = np.empty((N, m)) if kern["u"] else none
+    XH = np.empty((N, nh)) if kern["h"] else none
+    E = np.empty((N, nh)) if kern["e"] or hand else none
+    M = np.empty((N, nh), np.int8) if kern["h"] else np.empty((0, 0), np.int8)
+    if hand and ctype == 1 and (n, m, p) == (4, 2, 2) and delay == 0:
+        def run():
+            out = kernels.loop_n4m2(Ad, Bd, C, w, k_h, Tom, limit, x0, ybound, X, Y, U, XH, M)
+            E[:] = Y
+            return out
+    elif hand:
+        def run():
+            return kernels.loop_generic(Ad, Bd, C, D, w, ctype, k_h, Tom, delay, limit, x0, ybound,
+                                        X, Y, U, XH, E, M)
+    else:
+        pairwise = ctype == 1 and (n, m, p) == (4, 2, 2) and delay == 0   # loop_n4m2's sums
+        sat = ctype != 0 and bool(np.any(np.isfinite(limit)))
+        fn = cs.single_kernel(n, m, p, ctype, delay, pairwise, sat, tuple(k for k, v in kern.items() if v))
+
+        def run():
+            return fn(Ad, Bd, C, D, w, k_h, Tom, limit, x0, ybound, X, Y, U, XH, E, M)
+    bufs = {"x": X, "y": Y, "u": U, "x_h": XH, "mode": M}
+    if "e" in want and ctype == 1 and not hand:
+        bufs["e"] = Y          # a multi-HIGS's input is the plant output (copied when returned)
+    elif "e" in want:
+        bufs["e"] = E
+    return run, {k: v for k, v in bufs.items() if k in asked}
+
+
 def simulate_discrete(ss: StateSpace, controller: Controller | None, scenario: Scenario,
-                      implementation: Implementation, *, source: str = "plant") -> Trajectory:
+                      implementation: Implementation, *, source: str = "plant",
+                      store=STORE_ALL) -> Trajectory:
     """Simulate the sampled loop (``controller=None``: open loop, ``u = w``).
 
     Returns a :class:`Trajectory` with one row per sample; on divergence it is cut at the
     first sample whose output exceeds the divergence bound and ``diverged`` is True.
+    ``store`` names the arrays the caller needs (a subset of :data:`STORE_ALL`); the others are
+    ``None`` in the result (``t`` and ``w`` are always there; a generated kernel, see
+    :func:`loop_runner`, does not even write them).
+    An open loop has no HIGS: its ``x_h`` and ``e`` have zero columns and ``mode`` is ``None``.
     """
-    from higs.sim import kernels
-
-    Ad, Bd, t, w, x0, ctype, k_h, Tom, delay, limit, ybound = loop_arrays(ss, controller, scenario, implementation, source)
-    N, n, m, p = t.size, ss.n_states, ss.n_inputs, ss.n_outputs
+    arrays = loop_arrays(ss, controller, scenario, implementation, source)
+    t, w, k_h = arrays[2], arrays[3], arrays[6]
     nh = k_h.size
-    X = np.empty((N, n))
-    Y = np.empty((N, p))
-    U = np.empty((N, m))
-    XH = np.empty((N, nh))
-    E = np.empty((N, nh))
-    M = np.empty((N, nh), np.int8)
-    C = np.ascontiguousarray(ss.C, float)
-    D = np.ascontiguousarray(ss.D, float)
-    if ctype == 1 and (n, m, p) == (4, 2, 2) and delay == 0:
-        steps, events, diverged = kernels.loop_n4m2(Ad, Bd, C, w, k_h, Tom, limit, x0, ybound, X, Y, U, XH, M)
-        E[:] = Y
-    else:
-        steps, events, diverged = kernels.loop_generic(Ad, Bd, C, D, w, ctype, k_h, Tom, delay, limit, x0,
-                                                       ybound, X, Y, U, XH, E, M)
+    run, bufs = loop_runner(ss, arrays, store)
+    steps, events, diverged = run()
     s = slice(0, steps)
-    return Trajectory(t=t[s], x=X[s], y=Y[s], u=U[s], w=w[s], x_h=XH[s], e=E[s],
-                      mode=M[s] if nh else None, engine="discrete", diverged=bool(diverged),
+    if "e" in bufs and bufs["e"] is bufs.get("y"):
+        bufs["e"] = bufs["e"].copy()
+
+    def part(name):
+        if not nh and name in ("x_h", "e"):
+            return np.empty((steps, 0))
+        return bufs[name][s] if name in bufs else None
+
+    return Trajectory(t=t[s], x=part("x"), y=part("y"), u=part("u"), w=w[s], x_h=part("x_h"), e=part("e"),
+                      mode=part("mode") if nh else None, engine="discrete", diverged=bool(diverged),
                       events=int(events))

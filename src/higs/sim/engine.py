@@ -88,10 +88,11 @@ def _check_budget(plant: Plant, controller: Controller, scenario: Scenario, engi
                   implementation: Implementation | None, imp: Implementation, extra: dict) -> None:
     """Refuse a run whose MEASURED memory or time per sample, times its samples, passes the
     documented bounds (:mod:`higs.io.budget`), before anything of its size is allocated."""
+    import math
     from dataclasses import replace
 
     from higs.errors import HigsError
-    from higs.io.budget import check_run_budget, probing
+    from higs.io.budget import MAX_CONTINUOUS_SAMPLES, check_run_budget, probing
 
     if probing() or not (scenario.duration_s > 0) or plant.ss is None:
         return
@@ -117,7 +118,9 @@ def _check_budget(plant: Plant, controller: Controller, scenario: Scenario, engi
 
     check_run_budget(run, scenario.duration_s * rate, argument="scenario.duration_s",
                      what=f"the {engine} engine on {scenario.duration_s:g} s at {rate:g} samples/s",
-                     probe=(20000, 60000) if engine == "discrete" else (400, 1200))  # continuous: ~0.5 ms/sample
+                     probe=(20000, 60000) if engine == "discrete" else (400, 1200),  # continuous: ~1 ms/sample
+                     max_samples=math.inf if engine == "discrete" else MAX_CONTINUOUS_SAMPLES,
+                     per_unit=rate, unit=" s")
 
 
 def simulate(plant: Plant, controller: Controller, scenario: Scenario, *, engine: str = "discrete",

@@ -176,8 +176,10 @@ def loop_generic(Ad, Bd, C, D, w, ctype, k_h, Tom, delay, limit, x0, ybound,
 def loop_n4m2(Ad, Bd, C, w, k_h, Tom, limit, x0, ybound, X, Y, U, XH, M):
     """Size-specialized multi-HIGS loop: 4 states, 2 inputs, 2 outputs, no delay.
 
-    Same arithmetic as :func:`loop_generic` (ctype 1, delay 0), unrolled into scalars.
-    ``E`` equals ``Y`` for a multi-HIGS and is not written.
+    The loop of :func:`loop_generic` (ctype 1, delay 0) unrolled into scalars, with pairwise sums.
+    ``E`` equals ``Y`` for a multi-HIGS and is not written. The engine now runs the kernels of
+    :mod:`higs.sim.codegen_single`, which repeat these operations (this one, and
+    :func:`loop_generic` for other shapes, are what the tests compare them with, bit for bit).
     """
     N = w.shape[0]
     a00, a01, a02, a03 = Ad[0, 0], Ad[0, 1], Ad[0, 2], Ad[0, 3]

@@ -3,8 +3,9 @@
 Runs are grouped in chunks of ``lanes`` runs (:func:`lanes_for`); a chunk's runs advance in lock
 step with the lane index innermost, so the compiler vectorizes across runs (one run is a serial
 dependency chain; many independent runs are not). A thread pool spreads the chunks over the cores
-(the kernels release the GIL). Plants of up to 16 states run a kernel generated for their shape
-(:mod:`higs.sim.codegen_kernels`); this module keeps the loop kernel for any size. No trajectory is stored:
+(the kernels release the GIL). Every plant runs a kernel generated for its shape
+(:mod:`higs.sim.codegen_kernels`: unrolled up to 16 states, register-blocked above); this module
+keeps the loop kernel :func:`_chunk` (any size), the reference the tests compare them with. No trajectory is stored:
 per segment (between input edges) the kernel tracks the last sample outside the 2 % band around
 the segment's settled level, the overshoot past it, and the integral of |y - level|.
 The update equations per run are those of :mod:`higs.sim.kernels` (summation order may differ,
@@ -19,11 +20,20 @@ from numba import njit
 LANES = 32          # lanes per chunk for large sweeps (wider amortizes the per-sample loop cost)
 LANES_SMALL = 8     # for sweeps of fewer than 4 * LANES runs (less padding)
 CONTRACT = False    # no FMA contraction in the generated kernels: same bits on every CPU (costs ~0 %)
+BLOCKED_LANES = 8   # lane width of the register-blocked kernels (large plants): the rows stay in L1
 
 
 def lanes_for(runs: int) -> int:
     """Chunk width for a sweep of ``runs`` runs."""
     return LANES if runs >= 4 * LANES else LANES_SMALL
+
+
+def kernel_lanes(n: int, lanes: int) -> int:
+    """Lane width of the chunk kernel :func:`run_sweep` compiles for ``n`` states and chunks of
+    ``lanes`` runs (the register-blocked kernels of large plants: ``BLOCKED_LANES``)."""
+    from higs.sim import codegen_kernels as cg
+
+    return BLOCKED_LANES if cg.kernel_kind(n) == "blocked" and lanes % BLOCKED_LANES == 0 else lanes
 
 
 @njit(cache=True, nogil=True, fastmath=False)  # same bits on every CPU
@@ -299,15 +309,18 @@ def run_sweep(Ad, Bd, C, bw, ctype, K, TOm, delay, limit, x0, seg, lev, band, sg
     The chunk kernels release the GIL (``nogil``), so a plain thread pool spreads the chunks over
     the cores. This replaces a ``parallel=True``/``prange`` kernel: same speed, but it compiles in
     a fraction of the time, which is what a first `higs design` after install waits for.
-    Plants of up to ``codegen_kernels.MAX_STATES`` states run the chunk kernel generated for their
-    shape (:mod:`higs.sim.codegen_kernels`), larger ones the loop kernel :func:`_chunk`.
+    Every plant runs a chunk kernel generated for its shape (:mod:`higs.sim.codegen_kernels`):
+    fully unrolled up to ``MAX_STATES`` states, register-blocked above; the blocked kernel is
+    compiled for ``BLOCKED_LANES`` lanes only (fastest on the measured sizes, one compile for
+    every sweep width), so a chunk of ``lanes`` runs is cut into chunks of that width.
     """
     from concurrent.futures import ThreadPoolExecutor
 
     from higs.sim import codegen_kernels as cg
 
     n, m, p = Ad.shape[0], Bd.shape[1], C.shape[0]
-    gen = cg.chunk_kernel(n, m, p, ctype, delay, lanes, CONTRACT) if n <= cg.MAX_STATES else None
+    lanes = kernel_lanes(n, lanes)
+    gen = cg.chunk_kernel(n, m, p, ctype, delay, lanes, CONTRACT)
     B = cg.block_len(p, lanes)
 
     def chunk(ch):
@@ -318,10 +331,7 @@ def run_sweep(Ad, Bd, C, bw, ctype, K, TOm, delay, limit, x0, seg, lev, band, sg
         bd = np.ascontiguousarray(band[r0:r1].transpose(1, 2, 0))
         sg = np.ascontiguousarray(sgn[r0:r1].transpose(1, 2, 0))
         outs = (o_settle[r0:r1], o_over[r0:r1], o_iae[r0:r1], o_peak[r0:r1], o_div[r0:r1], o_settled[r0:r1])
-        if gen is not None:
-            gen(Ad, Bd, C, bw, Kc, Tc, limit, x0, seg, lv, bd, sg, ybound, T, B, *outs)
-        else:
-            _chunk(Ad, Bd, C, bw, ctype, Kc, Tc, delay, limit, x0, seg, lv, bd, sg, ybound, T, *outs)
+        gen(Ad, Bd, C, bw, Kc, Tc, limit, x0, seg, lv, bd, sg, ybound, T, B, *outs)
 
     nch = K.shape[0] // lanes
     workers = max(1, min(int(threads), nch))

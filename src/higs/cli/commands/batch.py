@@ -8,6 +8,7 @@ from typing import List, Optional
 import typer
 
 from higs.cli.commands.common import emit_json, fail, one_line_errors, output_mode, stderr_console, stdout_console
+from higs.io.names import markup_text as esc  # names and texts from files: rich markup and control characters
 
 HELP = """Run steps on every plant file in PATH... (files, folders, globs) and check expectations.
 
@@ -108,7 +109,7 @@ def _run_with_progress(files, opts, quiet):
         tid = bar.add_task("", total=len(files))
 
         def tick(rec):
-            bar.update(tid, advance=1, description=f"{rec.get('name') or rec['plant_file']}: {rec['status']}")
+            bar.update(tid, advance=1, description=f"{esc(rec.get('name') or rec['plant_file'])}: {esc(rec['status'])}")
 
         return run_batch(files, opts, progress=tick)
 
@@ -132,22 +133,22 @@ def _render_summary(result, results_path) -> None:
         verdict = row["verdict"]
         if row["expected"] not in ("-", row["verdict"]):
             verdict += f" (expected {row['expected']})"
-        cells = [row["plant"], verdict, f"[{colour.get(st.split()[0], 'white')}]{st}[/]", f"{row['seconds']:.2f}"]
-        table.add_row(*cells, *([row["numbers"]] if wide else []))
+        cells = [esc(row["plant"]), esc(verdict), f"[{colour.get(st.split()[0], 'white')}]{esc(st)}[/]", f"{row['seconds']:.2f}"]
+        table.add_row(*cells, *([esc(row["numbers"])] if wide else []))
     from higs.cli.tables import print_table
 
     print_table(con, table)
     for row in rows:
         if row["message"] and not row["status"].startswith("pass"):
-            con.print(f"[bold]{row['plant']}[/]: {row['message']}", soft_wrap=True)
+            con.print(f"[bold]{esc(row['plant'])}[/]: {esc(row['message'])}", soft_wrap=True)
         elif row.get("skipped"):  # a step that does not apply (not NI, pole at s = 0): say why
-            con.print(f"[dim]{row['plant']}: {row['skipped']}[/]", soft_wrap=True)
+            con.print(f"[dim]{esc(row['plant'])}: {esc(row['skipped'])}[/]", soft_wrap=True)
     c = result.counts
     from higs.report.numbers import plural
 
     con.print(f"{plural(len(result.records), 'plant')}: {c['pass']} passed, {c['fail']} failed, "
               f"{plural(c['error'], 'error')}"
-              f" ({result.resumed} resumed, marked (r)) in {result.seconds:.1f} s; results in {results_path}",
+              f" ({result.resumed} resumed, marked (r)) in {result.seconds:.1f} s; results in {esc(results_path)}",
               soft_wrap=True)
 
 

@@ -62,6 +62,8 @@ def register(app: typer.Typer) -> None:
                                 plant_path=plant, controller_path=controller,
                                 progress=lambda m: status.update(f"benchmark: {m}"))
         con = stdout_console()
+        from higs.io.names import markup_text as esc  # names from the plant/controller files
+
         d = res.to_dict()
         for key in ("single_steps_per_s", "single_run_wall_s", "batch_sim_steps_per_s", "batch_peak_rss_mb",
                     "python_control_steps_per_s", "speedup_vs_python_control", "reference_generic_steps_per_s",
@@ -71,7 +73,7 @@ def register(app: typer.Typer) -> None:
             target = d["targets"].get(key)
             tgt = "" if target is None else f"   (target {'<' if 'rss' in key else '>='} {target:.3g})"
             con.print(f"{key:32s} {('n/a' if v is None else f'{v:.4g}'):>12s}{tgt}")
-        con.print(f"loop: {res.plant} ({res.states} states, {res.channels} channels) with {res.controller}; "
+        con.print(f"loop: {esc(res.plant)} ({res.states} states, {res.channels} channels) with {esc(res.controller)}; "
                   f"sweep kernel: {res.sweep_kernel}")
         con.print(f"batch: {res.batch_runs} runs x {res.batch_steps_per_run} steps on {res.batch_threads} thread(s); "
                   f"{res.cpu_count} CPU(s), load average "
@@ -79,4 +81,4 @@ def register(app: typer.Typer) -> None:
         if json_path is not None:
             emit_json(json_path, d)
             if json_path != "-":
-                con.print(f"wrote {json_path}")
+                con.print(f"wrote {esc(json_path)}")

@@ -73,10 +73,10 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         import warnings
 
-        from rich.markup import escape
         from rich.table import Table
 
         from higs.io.files import load_plant
+        from higs.io.names import markup_text as escape  # rich markup and control characters
         from higs.ni import certify
 
         warnings.filterwarnings("ignore", module="cvxpy")
@@ -86,10 +86,10 @@ def register(app: typer.Typer) -> None:
             from higs.cli.commands.certify_loop import run_loop_certify
 
             run_loop_certify(plant, controller_file, engine, json_path, report_dir)
-        with stderr_console().status(f"certifying {plant.name} (frequency test, NI-lemma LMI)"):
+        with stderr_console().status(f"certifying {escape(plant.name)} (frequency test, NI-lemma LMI)"):
             res = certify(plant)  # seconds on a busy machine: a spinner says it is working
         con = stdout_console()
-        tab = Table(title=f"NI certification of {res.plant} ({res.shape[0]}x{res.shape[1]})", show_lines=False)
+        tab = Table(title=f"NI certification of {escape(res.plant)} ({res.shape[0]}x{res.shape[1]})", show_lines=False)
         tab.add_column("check")
         tab.add_column("result")
         tab.add_column("value", justify="right")
@@ -106,7 +106,7 @@ def register(app: typer.Typer) -> None:
                 bt.add_column(col)
             for b in res.violation_bands:
                 bt.add_row(b.edge_text("lo"), b.edge_text("hi"), _band_hz(b),
-                           f"{b.worst:.4g}", f"{b.at_rad_s:.6g}", b.source, escape(b.cause))
+                           f"{b.worst:.4g}", f"{b.at_rad_s:.6g}", escape(b.source), escape(b.cause))
             print_table(bt, con)
         for n in res.notes:
             con.print(f"note: {escape(n)}")
@@ -120,5 +120,5 @@ def register(app: typer.Typer) -> None:
 
             with report_folder(report_dir) as folder:  # a failure leaves no half-written folder
                 write_certify_report(res, plant, folder)
-            con.print(f"report written to {report_dir}/report.md, report.html")
+            con.print(f"report written to {escape(report_dir)}/report.md, report.html")
         raise typer.Exit(0 if res.verdict in ("strictly_ni", "ni") else 1)

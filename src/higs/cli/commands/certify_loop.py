@@ -7,7 +7,7 @@ from typing import Optional
 
 import typer
 
-from higs.cli.commands.common import fail, stdout_console
+from higs.cli.commands.common import fail, print_table, stdout_console
 
 _STYLE = {"certified": "bold green", "certified_on_measured_band": "yellow", "not_certified": "bold red"}
 
@@ -23,10 +23,10 @@ def _fmt(v) -> str:
 def run_loop_certify(plant, controller_file: Optional[Path], engine: Optional[str], json_path: Optional[Path],
                      report_dir: Optional[Path]) -> None:
     """Certify the loop, print the evidence, write JSON/report, exit 0 (certified) or 1."""
-    from rich.markup import escape
     from rich.table import Table
 
     from higs.io.files import load_controller
+    from higs.io.names import markup_text as escape  # rich markup and control characters
     from higs.loop import certify_loop
     from higs.ni import certify
 
@@ -37,12 +37,12 @@ def run_loop_certify(plant, controller_file: Optional[Path], engine: Optional[st
     controller = load_controller(controller_file)
     res = certify_loop(plant, controller, engine=engine)
     con = stdout_console()
-    tab = Table(title=f"loop certificate of {res.plant} with {controller.name or controller_file} ({res.engine} engine)")
+    tab = Table(title=f"loop certificate of {escape(res.plant)} with {escape(controller.name or controller_file)} ({res.engine} engine)")
     for col in ("check", "result", "value", "detail"):
         tab.add_column(col, justify="right" if col == "value" else "left", overflow="fold")
     for c in res.checks:
         tab.add_row(escape(c.name), "[green]pass[/]" if c.passed else "[red]FAIL[/]", _fmt(c.value), escape(c.detail))
-    con.print(tab)
+    print_table(tab, con)
     con.print(f"multipliers: tau = {[float(f'{t:.6g}') for t in res.tau]}, nu = {[float(f'{v:.6g}') for v in res.nu]}")
     if res.spr_margin is not None:
         con.print(f"SPR margin min lambda_min He Z = {res.spr_margin:.6g} at {_fmt(res.spr_margin_at_rad_s)} rad/s")
@@ -51,8 +51,8 @@ def run_loop_certify(plant, controller_file: Optional[Path], engine: Optional[st
         for col in ("from rad/s", "to rad/s", "carrier", "min tau share", "min nu share"):
             bt.add_column(col)
         for b in res.bands:
-            bt.add_row(f"{b.lo_rad_s:.4g}", f"{b.hi_rad_s:.4g}", b.carrier, f"{b.min_tau_share:.3g}", f"{b.min_nu_share:.3g}")
-        con.print(bt)
+            bt.add_row(f"{b.lo_rad_s:.4g}", f"{b.hi_rad_s:.4g}", escape(b.carrier), f"{b.min_tau_share:.3g}", f"{b.min_nu_share:.3g}")
+        print_table(bt, con)
     if res.saturation:
         con.print(f"saturation: {escape(res.saturation)}")
     if res.certified_gain_scale is not None:
@@ -73,5 +73,5 @@ def run_loop_certify(plant, controller_file: Optional[Path], engine: Optional[st
 
         with report_folder(report_dir) as folder:  # a failure leaves no half-written folder
             write_loop_report(res, plant, folder)
-        con.print(f"report written to {report_dir}/report.md, report.html")
+        con.print(f"report written to {escape(report_dir)}/report.md, report.html")
     raise typer.Exit(0 if res.verdict == "certified" else 1)

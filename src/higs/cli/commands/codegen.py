@@ -102,7 +102,9 @@ def _run(ctrl_file: str, plant_file: Optional[str], out: str, real: str, prefix:
         write_text(folder / name, text)
     con = stdout_console()
     con.soft_wrap = True
-    con.print(f"wrote {out}/: {', '.join(files)}")
+    from higs.io.names import markup_text as esc  # paths: rich markup and control characters
+
+    con.print(f"wrote {esc(out)}/: {', '.join(files)}")
     if dev is not None:
         con.print(f"single precision on the pulse scenario: max |y_float - y_double| = {dev['max_abs']:.3g} "
                   f"({dev['relative']:.3g} of max |y|)")
@@ -110,4 +112,4 @@ def _run(ctrl_file: str, plant_file: Optional[str], out: str, real: str, prefix:
         con.print("single precision: give --plant to measure its deviation from double on the pulse scenario")
     if loop is not None:
         c, t = folder / f"{prefix}.c", folder / f"{prefix}_loop_test.c"
-        con.print(f"check: cc -std=c11 -O2 -ffp-contract=off {c} {t} -o {prefix}_loop_test && ./{prefix}_loop_test > run.txt")
+        con.print(f"check: cc -std=c11 -O2 -ffp-contract=off {esc(c)} {esc(t)} -o {prefix}_loop_test && ./{prefix}_loop_test > run.txt")

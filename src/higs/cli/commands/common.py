@@ -43,7 +43,7 @@ def reset_output_mode() -> None:
 def stderr_console():
     from rich.console import Console
 
-    con = Console(stderr=True, highlight=False, quiet=_MODE["quiet"])
+    con = Console(stderr=True, highlight=False, emoji=False, quiet=_MODE["quiet"])  # ":smile:" in a name stays text
     if not con.is_terminal:  # a log file: one message, one line
         con.soft_wrap = True
     return con
@@ -53,7 +53,7 @@ def stdout_console():
     """The console for tables and results: stdout, or stderr when the JSON goes to stdout."""
     from rich.console import Console
 
-    con = Console(stderr=_MODE["json_stdout"], highlight=False, quiet=_MODE["quiet"])
+    con = Console(stderr=_MODE["json_stdout"], highlight=False, emoji=False, quiet=_MODE["quiet"])
     if not con.is_terminal:  # a pipe or a CI log: never wrap a result line at 80 columns
         con.soft_wrap = True
     return con

@@ -8,6 +8,7 @@ from typing import Optional
 import typer
 
 from higs.cli.commands.common import emit_json, one_line_errors, output_mode, stderr_console, stdout_console
+from higs.io.names import markup_text as esc  # names and texts from files: rich markup and control characters
 
 HELP = """Design a HIGS controller for the plant in PLANT (a plant file or a bundled name).
 
@@ -150,7 +151,18 @@ def register(app: typer.Typer) -> None:
             result = fit_design.design
             plant = _replace(plant, ss=fit_design.fit.plant.ss)  # simulate, compare and report on the model
         else:
-            result = _run(plant, opts, quiet, err)
+            from higs.design import warmup
+
+            # empty numba cache (first run after install): compile the sweep/comparison kernels on the
+            # idle core while certify runs; results do not depend on it
+            compares = report is not None or ref is not None
+            helper = warmup.start_for_design(plant, opts, closed_loop=compares)
+            try:
+                result = _run(plant, opts, quiet, err, before_sweep=lambda: warmup.wait_for(helper, "sweep"))
+                if compares:
+                    warmup.wait(helper)  # the comparison below loads the closed-loop kernel the helper compiled
+            finally:
+                warmup.stop(helper)
         comparison = None
         if plant.ss is None and ref is not None:
             err.print("[yellow]warning:[/] --compare needs a state-space model to simulate; skipped for this FRD-only plant")
@@ -180,19 +192,19 @@ def register(app: typer.Typer) -> None:
             with report_folder(report) as folder:  # a failure leaves no half-written folder
                 write_report(folder, plant, result, opts, comparison)
         if ref_note:
-            err.print(f"note: {ref_note}")
+            err.print(f"note: {esc(ref_note)}")
         for msg in result.warnings:
-            err.print(f"[yellow]warning:[/] {msg}")
+            err.print(f"[yellow]warning:[/] {esc(msg)}")
         err.file.flush()
         _summary(result, comparison, out, report)
         if fit_design is not None:
             _fit_summary(fit_design)
 
-    def _run(plant, opts, quiet, err):
+    def _run(plant, opts, quiet, err, before_sweep=None):
         from higs.design import design
 
         if quiet:
-            return design(plant, opts)
+            return design(plant, opts, before_sweep=before_sweep)
         from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
         with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
@@ -208,7 +220,7 @@ def register(app: typer.Typer) -> None:
                     tasks[label] = bar.add_task(f"sweep: {label}", total=total)
                 bar.update(tasks[label], completed=done, total=total)
 
-            return design(plant, opts, progress=progress)
+            return design(plant, opts, progress=progress, before_sweep=before_sweep)
 
 
 def _find_reference(plant_file: Path, plant):
@@ -262,10 +274,12 @@ def _fit_summary(fd) -> None:
     for col in ("source", "channel", "OL peak dB", "CL peak dB", "reduction dB"):
         t.add_column(col, justify="left" if col in ("source", "channel") else "right")
     for r in fd.peak_rows():
-        t.add_row(r["source"], r["channel"], f"{r['open_loop_peak_db']:.2f}", f"{r['closed_loop_peak_db']:.2f}",
+        t.add_row(esc(r["source"]), esc(r["channel"]), f"{r['open_loop_peak_db']:.2f}", f"{r['closed_loop_peak_db']:.2f}",
                   f"{r['reduction_db']:.2f}")
-    con.print(t)
-    con.print(f"[dim]note: {fd.loop.note}[/]")
+    from higs.cli.tables import print_table
+
+    print_table(con, t)
+    con.print(f"[dim]note: {esc(fd.loop.note)}[/]")
 
 
 def _summary(result, comparison, out, report) -> None:
@@ -275,8 +289,8 @@ def _summary(result, comparison, out, report) -> None:
     c = result.controller
     style = {"theorem": "green", "nearby_plant": "yellow", "none": "bold red", "data_only": "bold red",
              "fitted_model": "yellow"}.get(result.guarantee.split("+")[0], "bold red")
-    con.print(f"[bold]{result.plant}[/]: {c.type}, certify verdict [bold]{result.certify_verdict}[/]")
-    con.print(f"[{style}]{result.guarantee_text}[/]")
+    con.print(f"[bold]{esc(result.plant)}[/]: {c.type}, certify verdict [bold]{result.certify_verdict}[/]")
+    con.print(f"[{style}]{esc(result.guarantee_text)}[/]")
     t = Table(show_header=True, header_style="bold")
     t.add_column("channel")
     t.add_column("k_h", justify="right")
@@ -307,10 +321,10 @@ def _summary(result, comparison, out, report) -> None:
 
         con.print("small-gain check on certify's violation bands (one line per band):")
         for b in result.small_gain:
-            con.print(f"  [{'green' if b.below_one else 'yellow'}]{describe(b)}[/]", highlight=False, soft_wrap=True)
+            con.print(f"  [{'green' if b.below_one else 'yellow'}]{esc(describe(b))}[/]", highlight=False, soft_wrap=True)
         con.print(f"[dim]note: {NOTE}[/]")
     for n in result.notes:
-        con.print(f"[dim]note: {n}[/]")
+        con.print(f"[dim]note: {esc(n)}[/]")
     if comparison is not None:
         from higs.cli.tables import print_table
         from higs.report.numbers import num
@@ -322,12 +336,12 @@ def _summary(result, comparison, out, report) -> None:
                           no_wrap=True, overflow="fold")
         for r in comparison.rows():
             st = _fmt(r["settling_time_s"], "", 1e3) + ("" if r.get("settled") in (None, True) else "+")
-            ct.add_row(r["design"], r["output"], num(r.get("peak")), st, _fmt(r["overshoot_pct"], "", 1, 3),
+            ct.add_row(esc(r["design"]), esc(r["output"]), num(r.get("peak")), st, _fmt(r["overshoot_pct"], "", 1, 3),
                        _fmt(r["iae"]), "-" if r.get("dc_gain_ratio") is None else f"{num(r['dc_gain_ratio'], 3)}x")
         print_table(con, ct)
         if comparison.reference_error:
-            con.print(f"[red]reference design: {comparison.reference_error}[/]")
+            con.print(f"[red]reference design: {esc(comparison.reference_error)}[/]")
     if out is not None:
-        con.print(f"controller file: {out}")
+        con.print(f"controller file: {esc(out)}")
     if report is not None:
-        con.print(f"report: {report}/report.html, {report}/report.md")
+        con.print(f"report: {esc(report)}/report.html, {esc(report)}/report.md")

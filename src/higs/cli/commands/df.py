@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import sys
 from pathlib import Path
 from typing import Optional
 
@@ -105,6 +106,9 @@ def register(app: typer.Typer) -> None:
         else:
             freqs = [2 * math.pi * f for f in _list(freq_hz, "--freq-hz")] if freq_hz is not None \
                 else _list(freq_rad_s, "--freq-rad-s")  # type: ignore[arg-type]
+            if not all(math.isfinite(w) for w in freqs):  # 2 pi f overflows for f near 1e308
+                fail(f"command line: --freq-hz: expected frequencies below {sys.float_info.max / (2 * math.pi):.4g} Hz "
+                     f"(2 pi f must be a finite number of rad/s), got {freq_hz}", 2)
         harm = parse_harmonics(harmonics)
         fs = _number(sample_rate_hz, "--sample-rate-hz", positive=True) if sample_rate_hz is not None else None
         if fs is not None and max(freqs) >= math.pi * fs:
@@ -113,6 +117,10 @@ def register(app: typer.Typer) -> None:
         for opt, path in (("--json", json_path), ("--plot", plot)):
             if path is not None and (path.strip() == "" or path.endswith(("/", "\\"))):
                 fail(f"command line: {opt}: expected a file path, got {path!r}", 2)
+        from higs.io.safe_paths import check_output
+
+        check_output(json_path, what="--json file")  # a folder as output: one line before computing
+        check_output(plot, what="--plot file")
         if plot is not None:  # refuse an image type matplotlib cannot write before computing anything
             from higs.io.atomic import image_suffixes
 

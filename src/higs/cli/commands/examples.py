@@ -45,7 +45,9 @@ def register(app: typer.Typer) -> None:
             if not target:
                 fail("command line: examples copy: expected a destination folder DIR", 2)
             _copy(target)
-            con.print(f"copied the bundled plants/ and configs/ into {target}")
+            from higs.io.names import markup_text
+
+            con.print(f"copied the bundled plants/ and configs/ into {markup_text(target)}")
         else:
             fail(f"command line: ACTION: expected list, path or copy, got {action!r}", 2)
 

@@ -119,8 +119,10 @@ def register(app: typer.Typer) -> None:
 
 
 def _summary(res, out, report_dir) -> None:
-    from rich.markup import escape
     from rich.table import Table
+
+    from higs.cli.tables import print_table
+    from higs.io.names import markup_text as escape  # rich markup and control characters
 
     con = stdout_console()
     cert = res.certify
@@ -131,15 +133,15 @@ def _summary(res, out, report_dir) -> None:
         t.add_column(col, justify="right")
     for i, p in enumerate(res.poles, 1):
         t.add_row(f"{i} {p.kind}", f"{p.freq_rad_s:.6g}", f"{p.freq_rad_s / 6.283185307179586:.6g}", f"{p.zeta:.4g}")
-    con.print(t)
+    print_table(con, t)
     m = res.misfit
     con.print(f"misfit |G_model - G_data| / |G_data|: median {m['median_rel']:.3g}, max {m['max_rel']:.3g}")
     mt = Table(title="misfit per channel", header_style="bold")
     for col in ("channel", "median", "max"):
         mt.add_column(col, justify="right")
     for ch, v in m["per_channel"].items():
-        mt.add_row(ch, f"{v['median_rel']:.3g}", f"{v['max_rel']:.3g}")
-    con.print(mt)
+        mt.add_row(escape(ch), f"{v['median_rel']:.3g}", f"{v['max_rel']:.3g}")
+    print_table(con, mt)
     for b in res.data_not_ni_bands:
         con.print(f"[yellow]data not NI[/] from {b['lo_rad_s']:.6g} to {b['hi_rad_s']:.6g} rad/s (worst "
                   f"lambda_min {b['worst']:.3g} at {b['at_rad_s']:.6g} rad/s): the NI model's median misfit there is "
@@ -149,6 +151,6 @@ def _summary(res, out, report_dir) -> None:
     style = "green" if cert.verdict in ("ni", "strictly_ni") else "bold red"
     con.print(f"[{style}]certify (fitted model): {cert.verdict}[/] - {escape(cert.headline or cert.summary)}")
     if out is not None:
-        con.print(f"model file: {out} (next: higs certify {out}; higs design {out})")
+        con.print(f"model file: {escape(out)} (next: higs certify {escape(out)}; higs design {escape(out)})")
     if report_dir is not None:
-        con.print(f"report: {report_dir}/fit.md, {report_dir}/fit.html")
+        con.print(f"report: {escape(report_dir)}/fit.md, {escape(report_dir)}/fit.html")

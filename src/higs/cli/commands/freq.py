@@ -18,6 +18,7 @@ from higs.cli.commands.common import (
     stderr_console,
     stdout_console,
 )
+from higs.io.names import markup_text as esc  # names and texts from files: rich markup and control characters
 
 HELP = """Frequency response of PLANT in open loop and in positive feedback with the HIGS controller.
 
@@ -93,7 +94,7 @@ def register(app: typer.Typer) -> None:
 
             with report_folder(report) as folder:  # a failure leaves no half-written folder
                 write_freq_report(result, folder)
-            stdout_console().print(f"report: {Path(report) / 'report.html'}, {Path(report) / 'report.md'}")
+            stdout_console().print(f"report: {esc(Path(report) / 'report.html')}, {esc(Path(report) / 'report.md')}")
         raise typer.Exit(0 if result.passed else 1)
 
 
@@ -108,11 +109,11 @@ def _open_loop(plant, points, json_path, report) -> None:
     names = plant.output_names()
     responses = plant_response(plant, points)
     rows = open_loop_peaks(responses, names)
-    table = Table(title=f"{plant.name}: open loop (no controller given)")
+    table = Table(title=f"{esc(plant.name)}: open loop (no controller given)")
     for col in ("source", "ch", "peak dB", "at Hz", "low-f dB", "at Hz"):
         table.add_column(col, justify="left" if col in ("source", "ch") else "right")
     for r in rows:
-        table.add_row(r["source"], r["channel"], fixed(r["peak_db"], 2), fixed(r["peak_hz"], 1),
+        table.add_row(esc(r["source"]), esc(r["channel"]), fixed(r["peak_db"], 2), fixed(r["peak_hz"], 1),
                       fixed(r["low_f_db"], 2), fixed(r["low_f_hz"], 3))
     print_table(table)
     if json_path is not None:
@@ -125,20 +126,20 @@ def _open_loop(plant, points, json_path, report) -> None:
 
         with report_folder(report) as folder:  # a failure leaves no half-written folder
             write_open_loop_report(plant.name, names, responses, folder)
-        stdout_console().print(f"report: {Path(report) / 'report.html'}, {Path(report) / 'report.md'}")
+        stdout_console().print(f"report: {esc(Path(report) / 'report.html')}, {esc(Path(report) / 'report.md')}")
 
 
 def _render(result) -> None:
     from rich.table import Table
 
     con = stdout_console()
-    table = Table(title=f"{result.plant}: resonance peaks, open loop vs DF closed loop ({result.df_kind})")
+    table = Table(title=f"{esc(result.plant)}: resonance peaks, open loop vs DF closed loop ({result.df_kind})")
     cols = ("source", "ch", "OL peak dB", "at Hz", "CL peak dB", "at Hz", "reduction dB", "low-f OL/CL dB")
     for col in cols:
         table.add_column(col, justify="left" if col in ("source", "ch") else "right")
     for r in result.responses:
         for p in r.peaks:
-            table.add_row(r.source, p.channel, f"{p.open_loop_peak_db:.2f}", f"{p.open_loop_peak_hz:.1f}",
+            table.add_row(esc(r.source), esc(p.channel), f"{p.open_loop_peak_db:.2f}", f"{p.open_loop_peak_hz:.1f}",
                           f"{p.closed_loop_peak_db:.2f}", f"{p.closed_loop_peak_hz:.1f}",
                           f"[bold]{p.reduction_db:.2f}[/]", f"{p.open_loop_dc_db:.2f}/{p.closed_loop_dc_db:.2f}")
     print_table(table, con)
@@ -147,7 +148,9 @@ def _render(result) -> None:
         mark = "[green]clear[/]" if e.passed else "[red]NOT clear[/]"
         if not getattr(e, "winding_verified", True):
             mark = "[red]not shown clear[/] (encirclement count unverified: the grid is too coarse)"
-        con.print(f"eigenloci ({r.source}): min |1 - lambda| = {e.min_distance:.4f} at {e.at_hz:.1f} Hz: "
+        con.print(f"eigenloci ({esc(r.source)}): min |1 - lambda| = {e.min_distance:.4f} at {e.at_hz:.1f} Hz: "
                   f"{mark} of 1 (clearance {e.clearance:g}); det(I - G D) net turns {e.net_turns:+.3f} "
                   f"(largest step {e.max_phase_step_deg:.1f} deg)")
-    con.print(f"[dim]{result.note}[/]")
+    for text in result.omitted:  # points above Nyquist the sampled DF cannot evaluate: never silent
+        con.print(f"[yellow]note:[/] {esc(text)}")
+    con.print(f"[dim]{esc(result.note)}[/]")

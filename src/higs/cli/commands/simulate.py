@@ -19,6 +19,7 @@ from higs.cli.commands.common import (
     stderr_console,
     stdout_console,
 )
+from higs.io.names import markup_text as esc  # names and texts from files: rich markup and control characters
 
 HELP = """Simulate PLANT open loop and with the HIGS controller of --controller on one scenario.
 
@@ -145,9 +146,9 @@ def _run(plant_file, ctrl_file, kind, duration, engine, out, json_path, fmt, amp
     loop_cert = certificate_for_run(plant, ctrl, engine, override) if kind == "initial" else None
     err = stderr_console()
     if origin:
-        err.print(f"note: scenario {origin}")
+        err.print(f"note: scenario {esc(origin)}")
     if kind == "file" and channels is None and plant.ss.n_inputs > 1 and _one_column(input_file):
-        err.print(f"note: {input_file} has one input column: it drives all {plant.ss.n_inputs} plant inputs "
+        err.print(f"note: {esc(input_file)} has one input column: it drives all {plant.ss.n_inputs} plant inputs "
                   "(--channels 1 drives the first only)")
     long_run = engine == "continuous" or (imp.sample_rate_hz or 0) * sc.duration_s > 2e6
     if long_run and not err.quiet:
@@ -266,11 +267,11 @@ def _print(res, out, json_path, fmt="csv") -> None:
         fac = ", ".join(f"{num(v, 3)}x" for v in res.dc_gain_change["factors"])
         con.print(f"DC gain w -> y rises by 1/(1 - lambda(G0 K)) = {fac} in closed loop (positive feedback)")
     for note in res.notes:
-        con.print(f"note: {note}")
+        con.print(f"note: {esc(note)}")
     if out:
-        con.print(f"wrote {out}/: report.md, report.html, response.png, timeseries.{fmt}, metrics.json")
+        con.print(f"wrote {esc(out)}/: report.md, report.html, response.png, timeseries.{fmt}, metrics.json")
     if json_path and str(json_path) != "-":
-        con.print(f"wrote {json_path}")
+        con.print(f"wrote {esc(json_path)}")
 
 
 def _viol(absolute, relative) -> str:

@@ -1,0 +1,197 @@
+"""Cold-start work of a design: one sweep kernel width per design, the robustness runs in one batch
+call with the numbers of separate calls, and a warm-up helper that compiles the kernels (the same
+specialisations) the design then runs."""
+
+from __future__ import annotations
+
+import itertools
+import math
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from higs.design import sweep as sw
+
+
+def fake_batch(fn, p=2, calls=None):
+    """A scoring function in place of the batch kernel: fn(k (c,), w (c,)) -> settling time."""
+    def sim(K, W):
+        if calls is not None:
+            calls.append(len(K))
+        st = np.array([fn(k, w) for k, w in zip(K, W)])
+        div = ~np.isfinite(st)
+        stp = np.repeat(np.where(div, np.nan, st)[:, None], p, axis=1)
+        return SimpleNamespace(settling_time_s=stp, overshoot_pct=stp * 1e3, iae=stp * 1e-2,
+                               diverged=div, settled=np.repeat(~div[:, None], p, axis=1))
+    return sim
+
+
+def bowl(k, w):
+    u, v = math.log(w[0] / 7000.0), math.log(w[1] / 9000.0)
+    return 1e-3 * (1 + (u - 0.6 * v) ** 2 + v ** 2 + 4 * (k[0] - 0.8) ** 2)
+
+
+def test_every_batch_call_of_a_design_runs_one_lane_width():
+    from higs.sim.kernels_batch import lanes_for
+
+    calls: list[int] = []
+    sw.run_sweep(ctrl_type="multi_higs", gains_for=lambda f: np.array([f, f]),
+                 grid=[np.geomspace(1000, 40000, 13)] * 2, fractions=(0.4, 0.6, 0.8, 1.0), metric="settling",
+                 weights=(1, 1, 1), max_overshoot=None, refine_rounds=3, simulate_batch=fake_batch(bowl, calls=calls),
+                 open_loop={"settling_time_s": [1.0, 1.0], "overshoot_pct": [100.0, 100.0], "iae": [1.0, 1.0]})
+    assert sum(calls) > 4 * sw.CHUNK and max(calls) <= sw.CHUNK   # the coarse grid was split
+    # the batch kernel picks its lane width from the call size: one width for every call
+    assert {lanes_for(n) for n in calls} == {lanes_for(1)} == {lanes_for(n) for n in range(1, sw.CHUNK + 1)}
+
+
+@pytest.mark.parametrize("ctype,c", [("multi_higs", 2), ("multi_higs", 3), ("cascade_higs", 2)])
+def test_robustness_in_one_call_equals_separate_calls(ctype, c):
+    # second method: the perturbations evaluated group by group, straight from the scoring function
+    def fn(k, w):
+        return 1e-3 * (1 + sum(math.log(wi / (5000.0 + 1000 * i)) ** 2 for i, wi in enumerate(w))
+                       + (k[0] - 0.7) ** 2) if w[0] < 5600 else math.inf   # some perturbed runs rejected
+
+    k = np.array([0.7, 0.5, 0.6][:c])
+    w = np.array([5400.0, 6100.0, 7050.0][:c])
+    calls: list[int] = []
+    runner = sw._Runner(ctype, lambda f: k, fake_batch(fn, p=2, calls=calls), None)
+    runner.run([(1.0, w)], 0, "one point")
+    ol = {"settling": 1.0, "overshoot": 100.0, "iae": 1.0}
+    rob = sw._robustness(runner, 0, "settling", (1, 1, 1), ol, None)
+    assert len(calls) == 2                            # the point itself, then all perturbations at once
+    for key, par, r in [(f"{r:g}", "omega_h", r) for r in sw.ROBUST_RADII] + [("k_h 0.1", "k_h", sw.ROBUST_K_RADIUS)]:
+        if c <= 2:
+            dirs = [np.array(d) for d in itertools.product((-1.0, 0.0, 1.0), repeat=c) if any(d)]
+        elif par == "omega_h":
+            dirs = [s * np.eye(c)[i] for i in range(c) for s in (-1.0, 1.0)]
+        else:
+            dirs = [s * np.ones(c) for s in (-1.0, 1.0)]
+        pts = [(k, w * (1 + r * d)) if par == "omega_h" else (k * (1 + r * d), w) for d in dirs]
+        pts = [(kk, ww) for kk, ww in pts if sw._admissible(ctype, kk, ww)]
+        scores = [fn(kk, ww) for kk, ww in pts]
+        finite = [s for s in scores if math.isfinite(s)]
+        want = {"runs": len(pts), "worst_score": max(finite) if finite else None,
+                "rejected": sum(1 for s in scores if not math.isfinite(s)), "parameter": par, "radius": r}
+        if not pts:
+            assert key not in rob
+            continue
+        got = rob[key]
+        assert got["runs"] == want["runs"] and got["rejected"] == want["rejected"]
+        assert got["parameter"] == par and got["radius"] == r
+        assert (got["worst_score"] is None) == (want["worst_score"] is None)
+        if want["worst_score"] is not None:
+            assert got["worst_score"] == want["worst_score"]      # same arithmetic: bit for bit
+
+
+def test_spec_keeps_the_plant_bits(mems_plant):
+    import json
+
+    from higs.design import warmup
+    from higs.plant import Implementation
+
+    data = json.loads(json.dumps(warmup.spec(mems_plant.ss, "multi_higs", Implementation(sample_rate_hz=8e4), True)))
+    for k in "ABCD":
+        assert np.array_equal(np.asarray(data[k], float), getattr(mems_plant.ss, k))
+
+
+def test_no_helper_when_disabled_or_without_a_model(monkeypatch, mems_plant):
+    from higs.design import DesignOptions, warmup
+
+    monkeypatch.setenv("HIGS_WARMUP", "0")
+    assert warmup.start_for_design(mems_plant, DesignOptions(), True) is None
+    monkeypatch.delenv("HIGS_WARMUP")
+    assert warmup.start_for_design(mems_plant, DesignOptions(omega_h=(6e3, 6e3)), True) is None  # no sweep
+    frd_only = SimpleNamespace(ss=None)
+    assert warmup.start_for_design(frd_only, DesignOptions(), True) is None
+    warmup.stop(None)
+    warmup.wait(None)
+
+
+_AFTER_HELPER = r"""
+import json, sys
+import numpy as np
+from numba.core import event
+from higs.design import DesignOptions, warmup
+from higs.design.compare import compare_designs
+from higs.design.core import open_loop_metrics, resolve_scenario, sweep_implementation
+from higs.design.sweep import CHUNK
+from higs.io.files import load_controller, load_plant
+from higs.sim.batch import sweep
+plant, ref = load_plant(sys.argv[1]), load_controller(sys.argv[2])
+opts = DesignOptions()
+sc, _ = resolve_scenario(plant, opts)
+imp, _ = sweep_implementation(plant, opts, sc.duration_s)
+cached = warmup.kernels_cached(plant.ss, "multi_higs", imp)
+open_loop_metrics(plant, sc, imp)                    # the design compiles this one itself
+short = sc.__class__(kind=sc.kind, duration_s=0.01, amplitude=sc.amplitude, frequency_hz=200.0)
+with event.install_recorder("numba:compile") as rec:
+    sweep(plant.ss, "multi_higs", np.full((CHUNK, 2), 0.6), np.full((CHUNK, 2), 6e3), short, imp)
+    ctrl = ref.__class__(type="multi_higs", k_h=(0.6, 0.6), omega_h=(6e3, 6e3), implementation=imp)
+    compare_designs(plant, ctrl, short, ref, "paper")
+names = sorted({str(getattr(e.data["dispatcher"], "py_func", "?")) for _, e in rec.buffer if e.is_start})
+print(json.dumps({"cached": cached, "compiled": names}))
+"""
+
+
+@pytest.mark.slow
+def test_after_the_helper_the_design_compiles_no_sweep_or_comparison_kernel(tmp_path, mems_plant):
+    """Fresh caches, the helper process, then a second process making the design's sweep and
+    comparison calls: numba compiles nothing there (it loads what the helper compiled)."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    from higs.design import DesignOptions, warmup
+    from higs.design.core import resolve_scenario, sweep_implementation
+    from tests.conftest import MEMS_FILE, PAPER_CTRL_FILE
+
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "numba"), HIGS_KERNEL_CACHE=str(tmp_path / "kern"))
+    opts = DesignOptions()
+    sc, _ = resolve_scenario(mems_plant, opts)
+    imp, _ = sweep_implementation(mems_plant, opts, sc.duration_s)
+    data = json.dumps(warmup.spec(mems_plant.ss, "multi_higs", imp, True))
+    subprocess.run([sys.executable, "-m", "higs.design.warmup"], input=data.encode(), env=env, check=True,
+                   timeout=1800)
+    out = subprocess.run([sys.executable, "-c", _AFTER_HELPER, str(MEMS_FILE), str(PAPER_CTRL_FILE)], env=env,
+                         capture_output=True, text=True, timeout=1800)
+    assert out.returncode == 0, out.stderr[-2000:]
+    res = json.loads(out.stdout.strip().splitlines()[-1])
+    assert res["cached"] is True
+    assert res["compiled"] == []
+
+
+def test_wait_for_returns_on_the_stage_line_or_the_end():
+    import subprocess
+    import sys
+
+    from higs.design import warmup
+
+    talk = subprocess.Popen([sys.executable, "-c", "import sys, time; print('other'); print('sweep', flush=True); "
+                             "sys.stdin.read()"], stdin=subprocess.PIPE, stdout=subprocess.PIPE)
+    try:
+        warmup.wait_for(talk, "sweep")
+        assert talk.poll() is None          # returned on the line, while the helper still runs
+    finally:
+        warmup.stop(talk)
+    assert talk.poll() is not None
+    mute = subprocess.Popen([sys.executable, "-c", "pass"], stdout=subprocess.PIPE)
+    warmup.wait_for(mute, "sweep")          # ended without the line: returns at its end
+    assert mute.wait() == 0
+
+
+def test_before_sweep_hook_runs_once_before_the_first_sweep_run(mems_plant):
+    from higs.design import DesignOptions, design
+
+    events: list[str] = []
+
+    def sim(K, W):
+        events.append("run")
+        st = np.full((len(K), 2), 1e-3)
+        return SimpleNamespace(settling_time_s=st, overshoot_pct=st, iae=st, diverged=np.zeros(len(K), bool),
+                               settled=np.ones((len(K), 2), bool))
+
+    design(mems_plant, DesignOptions(grid_points=3, refine_rounds=1), simulate_batch=sim,
+           before_sweep=lambda: events.append("hook"))
+    assert events[0] == "hook" and events.count("hook") == 1 and events.count("run") >= 2
