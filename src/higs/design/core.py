@@ -166,6 +166,14 @@ def design(plant: Plant, options: DesignOptions, *, certify_result: Any = None,
     options.validate()
     timings: dict[str, float] = {}
     ctype = controller_type(plant, options.ctrl_type)
+    # a request past the sweep's budget is bad input: refused before certify and the LMI spend seconds
+    implementation = plant.implementation.merged(options.implementation)
+    scenario, scenario_notes = None, []
+    if plant.ss is not None:
+        scenario, more = resolve_scenario(plant, options)
+        implementation, extra = sweep_implementation(plant, options, scenario.duration_s)
+        scenario_notes = more + extra
+        _check_design_budget(plant, ctype, options, scenario, implementation)
     t0 = time.perf_counter()
     if certify_result is None:
         from higs.ni import certify
@@ -214,14 +222,8 @@ def design(plant: Plant, options: DesignOptions, *, certify_result: Any = None,
 
     t0 = time.perf_counter()
     sweep: SweepOutcome | None = None
-    scenario = None
     frd_tuning = None
-    implementation = plant.implementation.merged(options.implementation)
-    if plant.ss is not None:
-        scenario, more = resolve_scenario(plant, options)
-        implementation, extra = sweep_implementation(plant, options, scenario.duration_s)
-        notes += more + extra
-        _check_design_budget(plant, ctype, options, scenario, implementation)
+    notes += scenario_notes
     if options.omega_h is not None:
         omega = tuple(float(v) for v in options.omega_h)
         want = 2 if ctype == "cascade_higs" else G0.shape[0]

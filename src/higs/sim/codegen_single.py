@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import hashlib
 import importlib.util
-import os
 import sys
 from pathlib import Path
 
@@ -196,16 +195,6 @@ def source(n: int, m: int, p: int, ctype: int, delay: int, pairwise: bool, sat: 
 _LOADED: dict[tuple, object] = {}
 
 
-def _write(folder: Path, name: str, src: str) -> Path:
-    path = folder / f"{name}.py"
-    if not path.exists() or path.read_text() != src:
-        folder.mkdir(parents=True, exist_ok=True)
-        tmp = folder / f".{name}.{os.getpid()}.tmp"
-        tmp.write_text(src)
-        os.replace(tmp, path)   # atomic: a parallel process never imports half a file
-    return path
-
-
 def single_kernel(n: int, m: int, p: int, ctype: int, delay: int, pairwise: bool, sat: bool,
                   stores: tuple[str, ...]):
     """The generated kernel of this variant (written and imported on first use).
@@ -217,7 +206,7 @@ def single_kernel(n: int, m: int, p: int, ctype: int, delay: int, pairwise: bool
     fn = _LOADED.get(key)
     if fn is not None:
         return fn
-    from higs.sim.codegen_kernels import cache_dir
+    from higs.sim.codegen_kernels import _write, cache_dir
 
     src = source(*key)
     tag = hashlib.sha1(src.encode()).hexdigest()[:10]
