@@ -12,19 +12,7 @@ import numpy as np
 import pytest
 
 from higs.design import sweep as sw
-
-
-def fake_batch(fn, p=2, calls=None):
-    """A scoring function in place of the batch kernel: fn(k (c,), w (c,)) -> settling time."""
-    def sim(K, W):
-        if calls is not None:
-            calls.append(len(K))
-        st = np.array([fn(k, w) for k, w in zip(K, W)])
-        div = ~np.isfinite(st)
-        stp = np.repeat(np.where(div, np.nan, st)[:, None], p, axis=1)
-        return SimpleNamespace(settling_time_s=stp, overshoot_pct=stp * 1e3, iae=stp * 1e-2,
-                               diverged=div, settled=np.repeat(~div[:, None], p, axis=1))
-    return sim
+from tests.design.test_sweep import fake_batch  # scoring function in place of the batch kernel
 
 
 def bowl(k, w):
@@ -35,14 +23,15 @@ def bowl(k, w):
 def test_every_batch_call_of_a_design_runs_one_lane_width():
     from higs.sim.kernels_batch import lanes_for
 
-    calls: list[int] = []
+    calls: list = []
     sw.run_sweep(ctrl_type="multi_higs", gains_for=lambda f: np.array([f, f]),
                  grid=[np.geomspace(1000, 40000, 13)] * 2, fractions=(0.4, 0.6, 0.8, 1.0), metric="settling",
                  weights=(1, 1, 1), max_overshoot=None, refine_rounds=3, simulate_batch=fake_batch(bowl, calls=calls),
                  open_loop={"settling_time_s": [1.0, 1.0], "overshoot_pct": [100.0, 100.0], "iae": [1.0, 1.0]})
-    assert sum(calls) > 4 * sw.CHUNK and max(calls) <= sw.CHUNK   # the coarse grid was split
+    sizes = [len(K) for K, _ in calls]
+    assert sum(sizes) > 4 * sw.CHUNK and max(sizes) <= sw.CHUNK   # the coarse grid was split
     # the batch kernel picks its lane width from the call size: one width for every call
-    assert {lanes_for(n) for n in calls} == {lanes_for(1)} == {lanes_for(n) for n in range(1, sw.CHUNK + 1)}
+    assert {lanes_for(n) for n in sizes} == {lanes_for(1)} == {lanes_for(n) for n in range(1, sw.CHUNK + 1)}
 
 
 @pytest.mark.parametrize("ctype,c", [("multi_higs", 2), ("multi_higs", 3), ("cascade_higs", 2)])
@@ -54,7 +43,7 @@ def test_robustness_in_one_call_equals_separate_calls(ctype, c):
 
     k = np.array([0.7, 0.5, 0.6][:c])
     w = np.array([5400.0, 6100.0, 7050.0][:c])
-    calls: list[int] = []
+    calls: list = []
     runner = sw._Runner(ctype, lambda f: k, fake_batch(fn, p=2, calls=calls), None)
     runner.run([(1.0, w)], 0, "one point")
     ol = {"settling": 1.0, "overshoot": 100.0, "iae": 1.0}

@@ -82,6 +82,20 @@ CASES = [  # (modes, channels, controller type, delay, output limit)
 ]
 
 
+def _assert_sweep_matches_single_runs(plant, ctype, k_h, omega_h, sc, imp):
+    """Second method: every run of the sweep against a single run of the engine (round-off)."""
+    res = sweep(plant.ss, ctype, k_h, omega_h, sc, imp)
+    T = 1 / imp.sample_rate_hz
+    assert not res.diverged.any()
+    for r in range(3):
+        one = simulate(plant, Controller(ctype, tuple(k_h[r]), tuple(omega_h[r])), sc, implementation=imp)
+        for i, mt in enumerate(one.metrics["closed_loop"]):
+            assert res.iae[r, i] == pytest.approx(mt.iae, rel=1e-9)
+            assert res.peak[r, i] == pytest.approx(mt.peak, rel=1e-12)
+            if mt.settling_time_s is not None:
+                assert abs(res.settling_time_s[r, i] - mt.settling_time_s) <= 1.01 * T
+
+
 @pytest.mark.parametrize("modes,m,ctype,delay,limit", CASES)
 def test_generated_kernels_match_loop_kernel_and_single_runs(modes, m, ctype, delay, limit):
     plant = _modal(modes, m, seed=modes + 10 * m)
@@ -99,16 +113,7 @@ def test_generated_kernels_match_loop_kernel_and_single_runs(modes, m, ctype, de
         assert np.abs(gx - lp).max() <= 1e-9 * scale
     for g, gx, lp in zip(gen[4:], gen_x[4:], loop[4:]):
         assert np.array_equal(g, lp) and np.array_equal(gx, lp)
-    res = sweep(plant.ss, ctype, k_h, omega_h, sc, imp)
-    T = 1 / imp.sample_rate_hz
-    assert not res.diverged.any()
-    for r in range(3):
-        one = simulate(plant, Controller(ctype, tuple(k_h[r]), tuple(omega_h[r])), sc, implementation=imp)
-        for i, mt in enumerate(one.metrics["closed_loop"]):
-            assert res.iae[r, i] == pytest.approx(mt.iae, rel=1e-9)
-            assert res.peak[r, i] == pytest.approx(mt.peak, rel=1e-12)
-            if mt.settling_time_s is not None:
-                assert abs(res.settling_time_s[r, i] - mt.settling_time_s) <= 1.01 * T
+    _assert_sweep_matches_single_runs(plant, ctype, k_h, omega_h, sc, imp)
 
 
 def test_generated_source_is_cached_by_shape(tmp_path, monkeypatch):
@@ -147,16 +152,7 @@ def test_blocked_kernels_bit_identical_to_loop_kernel_and_match_single_runs(mode
     assert not loop[4].any()
     for b, lp in zip(blk, loop):
         assert np.array_equal(b, lp)
-    res = sweep(plant.ss, ctype, k_h, omega_h, sc, imp)
-    T = 1 / imp.sample_rate_hz
-    assert not res.diverged.any()
-    for r in range(3):
-        one = simulate(plant, Controller(ctype, tuple(k_h[r]), tuple(omega_h[r])), sc, implementation=imp)
-        for i, mt in enumerate(one.metrics["closed_loop"]):
-            assert res.iae[r, i] == pytest.approx(mt.iae, rel=1e-9)
-            assert res.peak[r, i] == pytest.approx(mt.peak, rel=1e-12)
-            if mt.settling_time_s is not None:
-                assert abs(res.settling_time_s[r, i] - mt.settling_time_s) <= 1.01 * T
+    _assert_sweep_matches_single_runs(plant, ctype, k_h, omega_h, sc, imp)
 
 
 def test_blocked_kernel_matches_unrolled_kernel_with_row_and_column_tails():
