@@ -20,9 +20,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from higs.batch.core import BatchOptions, discover, run_batch  # noqa: E402
-from higs.batch.steps import parse_steps  # noqa: E402
-from higs.data import plants_dir  # noqa: E402
+from higs_cli.batch.core import BatchOptions, discover, run_batch  # noqa: E402
+from higs_cli.batch.steps import parse_steps  # noqa: E402
+from higs_cli.data import plants_dir  # noqa: E402
 
 
 def measure(files: list[str], steps: tuple[str, ...], jobs: int, repeats: int, tmp: Path) -> dict:
@@ -67,7 +67,7 @@ def main() -> None:
         print(f"jobs={r['jobs']}: slowest plants (s): " +
               ", ".join(f"{k} {v:.3f}" for k, v in r["slowest_plants"]))
     if args.json:
-        from higs.io.atomic import write_json
+        from higs_cli.io.atomic import write_json
 
         write_json(args.json, {"steps": list(steps), "repeats": args.repeats, "results": rows})
 

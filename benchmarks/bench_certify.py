@@ -21,10 +21,10 @@ def main() -> None:
     warnings.filterwarnings("ignore")
     import cvxpy  # noqa: F401  (imports are not part of the measured time)
 
-    from higs.io.files import load_plant
-    from higs.lti.models import random_collocated_modal
-    from higs.ni import certify
-    from higs.plant import Plant
+    from higs_cli.io.files import load_plant
+    from higs_cli.lti.models import random_collocated_modal
+    from higs_cli.ni import certify
+    from higs_cli.plant import Plant
 
     mems = load_plant("mems_2dof")
     wide = Plant(name="modal_40x4", ss=random_collocated_modal(np.random.default_rng(7), 20, 4,

@@ -46,9 +46,9 @@ def _evidence(r) -> str:
 
 def child(n: int, seed: int) -> dict:
     warnings.filterwarnings("ignore")
-    from higs.io.files import load_plant
-    from higs.lti.models import random_collocated_modal
-    from higs.ni import certify
+    from higs_cli.io.files import load_plant
+    from higs_cli.lti.models import random_collocated_modal
+    from higs_cli.ni import certify
 
     m = PORTS.get(n, 4)
     ss = random_collocated_modal(np.random.default_rng(seed), n // 2, m, omega_range=(10.0, 1e4),

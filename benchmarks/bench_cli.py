@@ -21,7 +21,7 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=11)
     args = ap.parse_args()
     exe = shutil.which("higs")
-    cmd = [exe, "--help"] if exe else [sys.executable, "-m", "higs", "--help"]
+    cmd = [exe, "--help"] if exe else [sys.executable, "-m", "higs_cli", "--help"]
     times = []
     for _ in range(args.repeat):
         t0 = time.perf_counter()

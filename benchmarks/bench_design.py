@@ -40,13 +40,13 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         env = dict(os.environ, NUMBA_CACHE_DIR=str(Path(tmp) / "numba"))
         out = Path(tmp) / "design"
-        cmd = [sys.executable, "-m", "higs", "design", "mems_2dof", "--report", str(out),
+        cmd = [sys.executable, "-m", "higs_cli", "design", "mems_2dof", "--report", str(out),
                "--json", str(Path(tmp) / "design.json"), "-q"]
         cold = run(cmd, env)
         warm = [run(cmd, env) for _ in range(args.repeat)]
         timings = json.loads((Path(tmp) / "design.json").read_text()).get("timings_s", {})
         runs = json.loads((Path(tmp) / "design.json").read_text())["sweep"]["runs"]
-        t_imp = run([sys.executable, "-c", "import higs.cli.app"], env)
+        t_imp = run([sys.executable, "-c", "import higs_cli.cli.app"], env)
     try:
         load = os.getloadavg()[0]
     except OSError:

@@ -33,10 +33,10 @@ def main() -> None:
     import cvxpy  # noqa: F401  (imports are not part of the measured time)
     import numpy as np
 
-    from higs.fit import fit_frd
-    from higs.io.files import load_plant
-    from higs.lti import freqresp
-    from higs.plant import FrequencyData
+    from higs_cli.fit import fit_frd
+    from higs_cli.io.files import load_plant
+    from higs_cli.lti import freqresp
+    from higs_cli.plant import FrequencyData
 
     ss = load_plant("chain3_mimo_2x2").ss  # 2x2, 3 modes (20, 49, 64 rad/s)
     w = np.geomspace(4.0, 320.0, 600)

@@ -21,8 +21,8 @@ def main() -> None:
     import clarabel  # noqa: F401  (imports are not part of the measured time)
     import scipy.linalg  # noqa: F401
 
-    from higs.io.files import load_controller, load_plant
-    from higs.loop import certify_loop
+    from higs_cli.io.files import load_controller, load_plant
+    from higs_cli.loop import certify_loop
 
     plant, ctrl = load_plant("mems_2dof"), load_controller("mems_2dof_paper")
     certify_loop(plant, ctrl, engine="continuous", gain_range=False)  # warm-up (lazy imports inside)

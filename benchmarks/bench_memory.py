@@ -29,7 +29,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from higs.data import configs_dir, plants_dir
+from higs_cli.data import configs_dir, plants_dir
 
 PLANT = plants_dir() / "mems_2dof.yaml"
 CTRL = configs_dir() / "mems_2dof_paper.yaml"
@@ -51,7 +51,7 @@ def child_peak(args: list[str], cwd: str | None = None) -> tuple[int, float, flo
             "print(r.returncode, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss, "
             "(r.stderr.strip().splitlines() or [''])[-1][:600], sep='\\t')")
     t0 = time.perf_counter()
-    out = subprocess.run([sys.executable, "-c", code, sys.executable, "-m", "higs", *args],
+    out = subprocess.run([sys.executable, "-c", code, sys.executable, "-m", "higs_cli", *args],
                          capture_output=True, text=True, cwd=cwd).stdout.strip().split("\t")
     return int(out[0]), int(out[1]) / 1024, time.perf_counter() - t0, out[2] if len(out) > 2 else ""
 

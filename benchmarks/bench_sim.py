@@ -5,14 +5,14 @@ from __future__ import annotations
 import json
 import sys
 
-from higs.io.serialize import to_jsonable
-from higs.sim.benchmark import run_benchmark
+from higs_cli.io.serialize import to_jsonable
+from higs_cli.sim.benchmark import run_benchmark
 
 if __name__ == "__main__":
     res = run_benchmark(progress=lambda m: print(f"... {m}", file=sys.stderr))
     text = json.dumps(to_jsonable(res.to_dict()), indent=2)
     print(text)
     if len(sys.argv) > 1:
-        from higs.io.atomic import write_text
+        from higs_cli.io.atomic import write_text
 
         write_text(sys.argv[1], text + "\n")

@@ -20,8 +20,8 @@ import sys
 import tempfile
 from pathlib import Path
 
-from higs.data import bundled
-from higs.sim.benchmark import run_benchmark
+from higs_cli.data import bundled
+from higs_cli.sim.benchmark import run_benchmark
 
 HERE = Path(__file__).resolve().parent
 LOOPS = [(None, None),
@@ -41,7 +41,7 @@ def _cpu() -> str:
 
 def _compile_s(plant, ctrl) -> float | None:
     """Seconds for the first sweep call in a fresh process with empty numba and kernel caches."""
-    code = ("import sys, time; from higs.sim.benchmark import sweep_args; from higs.sim import sweep; "
+    code = ("import sys, time; from higs_cli.sim.benchmark import sweep_args; from higs_cli.sim import sweep; "
             "a = sweep_args(128, 0.002, sys.argv[1] or None, sys.argv[2] or None); t = time.perf_counter(); "
             "sweep(*a, threads=1); print(time.perf_counter() - t)")
     with tempfile.TemporaryDirectory() as tmp:
@@ -82,7 +82,7 @@ def main(argv: list[str]) -> str:
     text = "\n".join(rows) + f"\n\nMachine: {_cpu()}, {r.cpu_count} CPU(s), load average {load0:.1f} at the start, " \
                              f"{os.getloadavg()[0]:.1f} at the end; medians of {repeats}, {r.batch_threads} sweep thread(s).\n"
     if argv:
-        from higs.io.atomic import write_text
+        from higs_cli.io.atomic import write_text
 
         write_text(argv[0], text)
     return text

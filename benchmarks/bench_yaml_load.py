@@ -1,8 +1,8 @@
 """Plant YAML loading time before and after the bulk row parser (a script, not a test).
 
 Plants of about 60 KB, 250 KB and 1 MB: random collocated modal models
-(``higs.lti.models.random_collocated_modal``) written by the project's plant writer
-(``higs.io.model_file.fitted_plant_yaml``, full ``repr`` precision, flow rows wrapped at 120
+(``higs_cli.lti.models.random_collocated_modal``) written by the project's plant writer
+(``higs_cli.io.model_file.fitted_plant_yaml``, full ``repr`` precision, flow rows wrapped at 120
 columns), and the 1 MB one also in ``yaml.safe_dump``'s default block style (one number a line).
 For each: the loader as it was (pure-Python SafeLoader, every number one by one), ``read_yaml``
 now, the whole ``load_plant`` now, and plain ``yaml.CSafeLoader`` (libyaml, no printed precision)
@@ -28,8 +28,8 @@ CASES = ((60, "writer"), (250, "writer"), (1000, "writer"), (1000, "block"))
 
 
 def _plant_text(n_states: int, ports: int) -> str:
-    from higs.io.model_file import fitted_plant_yaml
-    from higs.lti.models import random_collocated_modal
+    from higs_cli.io.model_file import fitted_plant_yaml
+    from higs_cli.lti.models import random_collocated_modal
 
     ss = random_collocated_modal(np.random.default_rng(n_states), n_states // 2, ports)
     plant = SimpleNamespace(name=f"modal_{n_states}", ss=ss, frd=None)
@@ -73,8 +73,8 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=5, help="runs of the new loader (median)")
     ap.add_argument("--old-repeat", type=int, default=1, help="runs of the old loader (median)")
     args = ap.parse_args()
-    from higs.io.files import load_plant
-    from higs.io.yaml_fields import _Loader, read_yaml
+    from higs_cli.io.files import load_plant
+    from higs_cli.io.yaml_fields import _Loader, read_yaml
 
     print(f"CPU: {_cpu()}, {os.cpu_count()} logical CPUs; load average at start: "
           f"{' '.join(f'{x:.2f}' for x in os.getloadavg())}; libyaml: {yaml.__with_libyaml__}")

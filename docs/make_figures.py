@@ -50,7 +50,7 @@ def main() -> None:
     out.mkdir(parents=True, exist_ok=True)
     (out / "df").mkdir(exist_ok=True)
     exe = shutil.which("higs")
-    base = [exe] if exe else [sys.executable, "-m", "higs"]
+    base = [exe] if exe else [sys.executable, "-m", "higs_cli"]
     with tempfile.TemporaryDirectory() as tmp:
         for label, cmd in runs(out, args.quick):
             res = subprocess.run(base + cmd, capture_output=True, text=True, cwd=tmp)

@@ -1,4 +1,4 @@
-"""The public Python API (``import higs``): documented, lazy, and agreeing with the file-based path."""
+"""The public Python API (``import higs_cli``): documented, lazy, and agreeing with the file-based path."""
 
 from __future__ import annotations
 
@@ -11,8 +11,8 @@ import sys
 import numpy as np
 import pytest
 
-import higs
-from higs.errors import ArgumentError, HigsError, InputError
+import higs_cli
+from higs_cli.errors import ArgumentError, HigsError, InputError
 from tests.conftest import PLANTS
 
 HEAVY = ("numpy", "scipy", "cvxpy", "matplotlib", "numba", "dask")
@@ -36,11 +36,11 @@ def _documented_names(body: str) -> set[str]:
 
 
 def _public_callables():
-    for name in higs.__all__:
-        obj = getattr(higs, name)
-        if inspect.ismodule(obj):  # higs.design: the package, callable as the API function
+    for name in higs_cli.__all__:
+        obj = getattr(higs_cli, name)
+        if inspect.ismodule(obj):  # higs_cli.design: the package, callable as the API function
             assert callable(obj)
-            yield name, getattr(higs.api, name)
+            yield name, getattr(higs_cli.api, name)
         elif inspect.isfunction(obj):
             yield name, obj
         elif inspect.isclass(obj) and not issubclass(obj, BaseException):
@@ -64,9 +64,9 @@ def test_public_function_has_numpydoc(name, fn):
         assert _section(doc, "Returns") is not None, f"{name}: no Returns section"
 
 
-@pytest.mark.parametrize("name", [n for n in higs.__all__ if inspect.isclass(getattr(higs, n))])
+@pytest.mark.parametrize("name", [n for n in higs_cli.__all__ if inspect.isclass(getattr(higs_cli, n))])
 def test_public_class_has_numpydoc(name):
-    cls = getattr(higs, name)
+    cls = getattr(higs_cli, name)
     doc = inspect.getdoc(cls)
     assert doc and len(doc.splitlines()[0]) > 10, f"{name}: no summary line"
     if issubclass(cls, BaseException) and "__init__" not in vars(cls):
@@ -98,7 +98,7 @@ def test_section_parser_finds_what_is_there():
 
 # ---------------------------------------------------------------- lazy import
 def test_import_higs_loads_no_numerical_library():
-    code = ("import sys, higs; names = list(higs.__all__); dir(higs); "
+    code = ("import sys, higs_cli; names = list(higs_cli.__all__); dir(higs_cli); "
             f"print([m for m in {HEAVY!r} if m in sys.modules])")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
@@ -106,24 +106,24 @@ def test_import_higs_loads_no_numerical_library():
 
 
 def test_every_public_name_resolves_and_dir_lists_it():
-    for name in higs.__all__:
-        assert getattr(higs, name) is not None
-    assert set(higs.__all__) <= set(dir(higs))
-    assert higs.__version__ in higs.__doc__ or isinstance(higs.__version__, str)
+    for name in higs_cli.__all__:
+        assert getattr(higs_cli, name) is not None
+    assert set(higs_cli.__all__) <= set(dir(higs_cli))
+    assert higs_cli.__version__ in higs_cli.__doc__ or isinstance(higs_cli.__version__, str)
 
 
 def test_missing_module_is_an_attribute_error(monkeypatch):
-    monkeypatch.setitem(higs._LAZY, "ghost", ("higs.no_such_module", "ghost"))
+    monkeypatch.setitem(higs_cli._LAZY, "ghost", ("higs_cli.no_such_module", "ghost"))
     with pytest.raises(AttributeError):
-        _ = higs.ghost
-    assert not hasattr(higs, "ghost")
-    assert not hasattr(higs, "no_such_package")
-    assert higs.ni.certify is not None  # subpackages resolve too
+        _ = higs_cli.ghost
+    assert not hasattr(higs_cli, "ghost")
+    assert not hasattr(higs_cli, "no_such_package")
+    assert higs_cli.ni.certify is not None  # subpackages resolve too
 
 
 # ---------------------------------------------------------------- documented calls
 def _matrices(stem: str):
-    p = higs.load_plant(PLANTS / f"{stem}.yaml")
+    p = higs_cli.load_plant(PLANTS / f"{stem}.yaml")
     return p, p.ss.A.tolist(), p.ss.B.tolist(), p.ss.C.tolist()
 
 
@@ -132,31 +132,31 @@ def test_from_matrices_certifies_like_the_yaml(stem):
     """Same matrices, two entry points: the verdict is the library's expected one (its own
     independent dense sweep fixed it), through the file and through ``from_matrices``."""
     yaml_plant, A, B, C = _matrices(stem)
-    p = higs.Plant.from_matrices(A, B, C, name=stem)
+    p = higs_cli.Plant.from_matrices(A, B, C, name=stem)
     assert p.ss == yaml_plant.ss                     # D omitted -> zeros, as in the file
-    v_api = higs.certify(p).verdict
-    assert v_api == higs.certify(yaml_plant).verdict == yaml_plant.expect["verdict"]
-    assert higs.certify(higs.StateSpace(A, B, C)).verdict == v_api
-    assert higs.certify(str(PLANTS / f"{stem}.yaml")).verdict == v_api
+    v_api = higs_cli.certify(p).verdict
+    assert v_api == higs_cli.certify(yaml_plant).verdict == yaml_plant.expect["verdict"]
+    assert higs_cli.certify(higs_cli.StateSpace(A, B, C)).verdict == v_api
+    assert higs_cli.certify(str(PLANTS / f"{stem}.yaml")).verdict == v_api
 
 
 def test_state_space_d_optional_and_sizes_named():
-    ss = higs.StateSpace([[-1.0]], [[1.0, 2.0]], [[1.0], [0.0], [3.0]])
+    ss = higs_cli.StateSpace([[-1.0]], [[1.0, 2.0]], [[1.0], [0.0], [3.0]])
     assert ss.D.shape == (3, 2) and not ss.D.any()
     with pytest.raises(ArgumentError, match="argument C: expected 1 columns"):
-        higs.StateSpace([[-1.0]], [[1.0]], [[1.0, 2.0]])
+        higs_cli.StateSpace([[-1.0]], [[1.0]], [[1.0, 2.0]])
     with pytest.raises(ArgumentError, match="argument D"):
-        higs.StateSpace([[-1.0]], [[1.0]], [[1.0]], [[0.0, 0.0]])
+        higs_cli.StateSpace([[-1.0]], [[1.0]], [[1.0]], [[0.0, 0.0]])
 
 
 def test_equality_is_array_aware():
-    a = higs.load_plant(PLANTS / "chain2_collocated.yaml")
-    b = higs.load_plant(PLANTS / "chain2_collocated.yaml")
+    a = higs_cli.load_plant(PLANTS / "chain2_collocated.yaml")
+    b = higs_cli.load_plant(PLANTS / "chain2_collocated.yaml")
     assert a == b and a.ss == b.ss and not (a != b)
     A = a.ss.A.copy()
     A[2, 2] += 1e-12
-    assert higs.StateSpace(A, a.ss.B, a.ss.C) != a.ss
-    assert higs.StateSpace(a.ss.A[:2, :2], a.ss.B[:2], a.ss.C[:, :2]) != a.ss   # other shape: False, no error
+    assert higs_cli.StateSpace(A, a.ss.B, a.ss.C) != a.ss
+    assert higs_cli.StateSpace(a.ss.A[:2, :2], a.ss.B[:2], a.ss.C[:, :2]) != a.ss   # other shape: False, no error
     assert a.ss != "not a model"
     with pytest.raises(TypeError):
         hash(a.ss)  # the arrays can change: no hash rather than a wrong one
@@ -165,37 +165,37 @@ def test_equality_is_array_aware():
 
 
 def test_repr_and_html_are_short_and_carry_the_verdict():
-    p = higs.load_plant(PLANTS / "chain2_collocated.yaml")
-    r = higs.certify(p)
+    p = higs_cli.load_plant(PLANTS / "chain2_collocated.yaml")
+    r = higs_cli.certify(p)
     text = repr(r)
     assert text.startswith("CertifyResult(") and "verdict='strictly_ni'" in text
     assert len(text.splitlines()) <= 20 and max(map(len, text.splitlines())) < 140
     html = r._repr_html_()
     assert html.startswith("<table>") and "strictly_ni" in html and "<script" not in html
     assert "chain2_collocated" in repr(p) and "n_states=4" in repr(p.ss)
-    from higs.io.serialize import to_jsonable
+    from higs_cli.io.serialize import to_jsonable
 
     assert json.loads(json.dumps(to_jsonable(r.to_dict())))["verdict"] == "strictly_ni"
 
 
 def test_html_escapes_text():
-    p = higs.Plant.from_matrices([[-1.0]], [[1.0]], [[1.0]], name="<b>x</b>")
+    p = higs_cli.Plant.from_matrices([[-1.0]], [[1.0]], [[1.0]], name="<b>x</b>")
     assert "<b>x</b>" not in p._repr_html_() and "&lt;b&gt;" in p._repr_html_()
 
 
 def test_design_with_fixed_omega_h_respects_the_published_bound():
     """The largest equal MEMS gain is 1/lambda_max(sym G(0)) = 0.96996 (docs/theory.md §8)."""
-    r = higs.design("mems_2dof", omega_h=(11516.0, 11560.0))
+    r = higs_cli.design("mems_2dof", omega_h=(11516.0, 11560.0))
     assert r.controller.type == "multi_higs" and r.controller.omega_h == (11516.0, 11560.0)
     assert all(0 < k < 0.96996 for k in r.controller.k_h)
     assert "DesignResult(" in repr(r)
 
 
 def test_simulate_api_equals_the_core_call(mems_plant, paper_controller):
-    from higs.sim.engine import simulate as core_simulate
-    from higs.sim.scenarios import Scenario
+    from higs_cli.sim.engine import simulate as core_simulate
+    from higs_cli.sim.scenarios import Scenario
 
-    r = higs.simulate("mems_2dof", "mems_2dof_paper", "pulse", duration=0.02)
+    r = higs_cli.simulate("mems_2dof", "mems_2dof_paper", "pulse", duration=0.02)
     ref = core_simulate(mems_plant, paper_controller, Scenario(kind="pulse", duration_s=0.02))
     assert np.array_equal(r.closed_loop.y, ref.closed_loop.y)
     assert r.engine == "discrete" and "SimResult(" in repr(r)
@@ -204,23 +204,23 @@ def test_simulate_api_equals_the_core_call(mems_plant, paper_controller):
 def test_describing_function_reaches_the_clegg_limit():
     # closed-form limit: |D| w / omega_h -> |1 + 4j/pi| = 1.6195, phase -38.146 deg
     w = np.array([1e6])
-    d = higs.describing_function(1.0, 10.0, w)[0]
+    d = higs_cli.describing_function(1.0, 10.0, w)[0]
     assert abs(abs(d) * w[0] / 10.0 - np.hypot(1.0, 4 / np.pi)) < 1e-4
     assert abs(np.degrees(np.angle(d)) - (np.degrees(np.arctan(4 / np.pi)) - 90)) < 1e-3
-    assert abs(higs.describing_function(0.5, 10.0, [1e-6])[0] - 0.5) < 1e-6   # D -> k_h at DC
+    assert abs(higs_cli.describing_function(0.5, 10.0, [1e-6])[0] - 0.5) < 1e-6   # D -> k_h at DC
 
 
 # ---------------------------------------------------------------- errors name arguments, not options
 def test_core_errors_name_the_argument_never_a_flag():
     assert issubclass(HigsError, ValueError) and issubclass(ArgumentError, InputError)
     with pytest.raises(ArgumentError) as e1:
-        higs.design("mems_2dof", margin=-1.0)
+        higs_cli.design("mems_2dof", margin=-1.0)
     with pytest.raises(ArgumentError) as e2:
-        higs.simulate("mems_2dof", "mems_2dof_paper", engine="warp")
+        higs_cli.simulate("mems_2dof", "mems_2dof_paper", engine="warp")
     with pytest.raises(ArgumentError) as e3:
-        higs.design("mems_2dof", not_an_option=1)
+        higs_cli.design("mems_2dof", not_an_option=1)
     with pytest.raises(ArgumentError) as e4:
-        higs.describing_function(-1.0, 10.0, [1.0])
+        higs_cli.describing_function(-1.0, 10.0, [1.0])
     for exc, arg in ((e1, "margin"), (e2, "engine"), (e3, "not_an_option"), (e4, "k_h")):
         msg = str(exc.value)
         assert f"argument {arg}:" in msg and "--" not in msg and "command line" not in msg
@@ -229,7 +229,7 @@ def test_core_errors_name_the_argument_never_a_flag():
 def test_cli_translates_arguments_to_the_options_typed():
     from typer.testing import CliRunner
 
-    from higs.cli.app import app
+    from higs_cli.cli.app import app
 
     runner = CliRunner()
     for args, option in ((["design", "mems_2dof", "--margin", "-1"], "--margin"),
@@ -245,7 +245,7 @@ def test_cli_translates_arguments_to_the_options_typed():
 
 
 def test_error_message_without_a_matching_option_keeps_the_argument():
-    from higs.cli.commands.common import error_message
+    from higs_cli.cli.commands.common import error_message
 
     exc = ArgumentError("output_dt", "a positive output sample period expected")
     assert error_message(exc, {"duration": "--duration"}) == str(exc)
@@ -254,13 +254,13 @@ def test_error_message_without_a_matching_option_keeps_the_argument():
 
 def test_frequency_response_api_is_the_df_closed_loop():
     """One frequency by hand: (I - G D)^-1 G with G from the model and D = diag of the closed-form DF."""
-    r = higs.frequency_response("mems_2dof", "mems_2dof_paper", points=200)
+    r = higs_cli.frequency_response("mems_2dof", "mems_2dof_paper", points=200)
     model = next(x for x in r.responses if x.source == "model")
     k = len(model.omega_rad_s) // 2
     w = model.omega_rad_s[k]
-    plant, ctrl = higs.load_plant("mems_2dof"), higs.load_controller("mems_2dof_paper")
+    plant, ctrl = higs_cli.load_plant("mems_2dof"), higs_cli.load_controller("mems_2dof_paper")
     G = freqresp_at(plant.ss, w)
-    D = np.diag([higs.describing_function(kh, wh, [w])[0] for kh, wh in zip(ctrl.k_h, ctrl.omega_h)])
+    D = np.diag([higs_cli.describing_function(kh, wh, [w])[0] for kh, wh in zip(ctrl.k_h, ctrl.omega_h)])
     T = np.linalg.solve(np.eye(2) - G @ D, G)
     assert np.max(np.abs(model.closed_loop[k] - T)) < 1e-9 * np.max(np.abs(T))
     assert "FreqResult(" in repr(r)

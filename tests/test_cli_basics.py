@@ -7,8 +7,8 @@ import sys
 
 from typer.testing import CliRunner
 
-from higs import __version__
-from higs.cli.app import app
+from higs_cli import __version__
+from higs_cli.cli.app import app
 
 HEAVY = ("cvxpy", "scipy", "matplotlib", "numba", "dask")
 
@@ -33,7 +33,7 @@ def test_unknown_command_is_a_usage_error():
 def test_help_imports_no_heavy_module():
     code = (
         "import sys\n"
-        "from higs.cli.app import app\n"
+        "from higs_cli.cli.app import app\n"
         "try:\n    app(['--help'])\nexcept SystemExit:\n    pass\n"
         f"print(sorted(m for m in {HEAVY!r} if m in sys.modules))\n"
     )
@@ -44,7 +44,7 @@ def test_help_imports_no_heavy_module():
 def test_every_command_help_imports_no_heavy_module():
     code = (
         "import sys\n"
-        "from higs.cli.app import app\n"
+        "from higs_cli.cli.app import app\n"
         "names = [c.name for c in app.registered_commands]\n"
         "for n in names:\n"
         "    try:\n        app([n, '--help'])\n    except SystemExit:\n        pass\n"

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from higs.cli.app import app
+from higs_cli.cli.app import app
 from tests.conftest import CONFIGS, PLANTS
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -30,7 +30,7 @@ ONE_CTRL = "controller: {type: higs, k_h: 0.5, omega_h: 600}\n"
 
 def higs(*args: str) -> subprocess.CompletedProcess:
     """The installed command in a subprocess, stdout a pipe (not a terminal), as `| cat` sees it."""
-    return subprocess.run([sys.executable, "-m", "higs", *args], capture_output=True, text=True, cwd=ROOT,
+    return subprocess.run([sys.executable, "-m", "higs_cli", *args], capture_output=True, text=True, cwd=ROOT,
                           timeout=600)
 
 
@@ -84,7 +84,7 @@ def test_shell_completion_is_available():
     # the shell is named explicitly: typer otherwise detects it from the parent processes, and a
     # test run started by a non-shell (a scheduler, a service) has none to detect
     env = {**os.environ, "_TYPER_COMPLETE_TEST_DISABLE_SHELL_DETECTION": "1"}
-    out = subprocess.run([sys.executable, "-m", "higs", "--show-completion", "bash"], capture_output=True,
+    out = subprocess.run([sys.executable, "-m", "higs_cli", "--show-completion", "bash"], capture_output=True,
                          text=True, cwd=ROOT, timeout=600, env=env)
     assert out.returncode == 0 and "complete_bash" in out.stdout and "COMPREPLY" in out.stdout, out.stderr
 
@@ -132,7 +132,7 @@ def test_json_dash_prints_json_on_stdout():
 
 # ---------------------------------------------------------------- 5, 10, 11, 2: simulate end to end
 def test_piped_simulate_keeps_every_metric_digit(tmp_path, one_mode):
-    from higs.report.numbers import num, vs_scale
+    from higs_cli.report.numbers import num, vs_scale
 
     plant, ctrl = one_mode
     js = tmp_path / "m.json"
@@ -169,10 +169,10 @@ def test_simulate_repeats_the_design_scenario(tmp_path, one_mode):
 # ---------------------------------------------------------------- 1: the zoom shows the worst edge
 def test_zoom_panel_shows_the_worst_edge(one_mode):
     """Independent: settle each edge by hand from the time series; the zoom must be on a worst one."""
-    from higs.io.files import load_controller, load_plant
-    from higs.report.sim_report import zoom_window
-    from higs.sim.engine import simulate
-    from higs.sim.scenarios import Scenario
+    from higs_cli.io.files import load_controller, load_plant
+    from higs_cli.report.sim_report import zoom_window
+    from higs_cli.sim.engine import simulate
+    from higs_cli.sim.scenarios import Scenario
 
     plant, ctrl = load_plant(one_mode[0]), load_controller(one_mode[1])
     # unequal edges: a duty of 0.3 leaves the falling edges more time than the rising ones
@@ -200,7 +200,7 @@ def test_zoom_panel_shows_the_worst_edge(one_mode):
 
 # ---------------------------------------------------------------- 10: numbers
 def test_numbers_to_meaningful_digits():
-    from higs.report.numbers import num, plural, vector, vs_scale
+    from higs_cli.report.numbers import num, plural, vector, vs_scale
 
     assert num(4.94e-324) == "0" and vs_scale(5.231e-61, 0.2) == "0"
     assert vs_scale(5.231e-61, 0.2, show_level=True).startswith("0 (round-off")
@@ -216,7 +216,7 @@ def test_plain_tables_never_cut_digits():
     from rich.console import Console
     from rich.table import Table
 
-    from higs.cli.tables import print_table
+    from higs_cli.cli.tables import print_table
 
     t = Table(title="t")
     for c in ("a", "b \\[ms]", "c"):
@@ -231,8 +231,8 @@ def test_plain_tables_never_cut_digits():
 
 
 def test_certify_details_have_no_numpy_array_repr():
-    from higs.io.files import load_plant
-    from higs.ni import certify
+    from higs_cli.io.files import load_plant
+    from higs_cli.ni import certify
 
     res = certify(load_plant(MEMS))
     det = [c.detail for c in res.checks if c.name.startswith("CB + B^T")][0]
@@ -241,7 +241,7 @@ def test_certify_details_have_no_numpy_array_repr():
 
 # ---------------------------------------------------------------- 4: narrow-ridge warning
 def test_robustness_warning_factor():
-    from higs.design.sweep import ROBUST_FACTOR, robustness_warning
+    from higs_cli.design.sweep import ROBUST_FACTOR, robustness_warning
 
     ok = {"0.05": {"runs": 8, "worst_score": 1.1, "rejected": 0, "parameter": "omega_h", "radius": 0.05},
           "k_h 0.1": {"runs": 8, "worst_score": 1.2, "rejected": 0, "parameter": "k_h", "radius": 0.1}}
@@ -258,10 +258,10 @@ def test_robustness_warning_factor():
 
 # ---------------------------------------------------------------- 3: the trade-off in the design table
 def test_design_rows_show_peak_and_dc_gain_rise(one_mode):
-    from higs.design.compare import compare_designs
-    from higs.io.files import load_controller, load_plant
-    from higs.lti import dc_gain
-    from higs.sim.scenarios import Scenario
+    from higs_cli.design.compare import compare_designs
+    from higs_cli.io.files import load_controller, load_plant
+    from higs_cli.lti import dc_gain
+    from higs_cli.sim.scenarios import Scenario
 
     plant, ctrl = load_plant(one_mode[0]), load_controller(one_mode[1])
     sc = Scenario(kind="pulse", duration_s=0.2, amplitude=0.1, frequency_hz=10.0)
@@ -278,9 +278,9 @@ def test_design_rows_show_peak_and_dc_gain_rise(one_mode):
 def test_batch_skips_a_plant_with_a_pole_at_the_origin(tmp_path):
     from dataclasses import replace
 
-    from higs.batch.steps import StepSkipped, step_design
-    from higs.errors import NegativeResult
-    from higs.io.files import load_plant
+    from higs_cli.batch.steps import StepSkipped, step_design
+    from higs_cli.errors import NegativeResult
+    from higs_cli.io.files import load_plant
 
     plant = load_plant(PLANTS / "free_mass_flexible.yaml")
     with pytest.raises(StepSkipped, match="pole at s = 0"):
@@ -305,8 +305,8 @@ def test_df_plot_has_a_default_range(tmp_path):
 
 
 def test_default_chirp_reaches_the_mems_resonance():
-    from higs.cli.commands.simulate import default_chirp_end_hz
-    from higs.io.files import load_plant
+    from higs_cli.cli.commands.simulate import default_chirp_end_hz
+    from higs_cli.io.files import load_plant
 
     A = load_plant(MEMS).ss.A
     top = float(np.abs(np.linalg.eigvals(A)).max() / (2 * np.pi))       # ~3.67 kHz
@@ -318,10 +318,10 @@ def test_default_chirp_reaches_the_mems_resonance():
 def test_winding_count_is_refined_or_unverified():
     import tempfile
 
-    from higs.controller import Controller
-    from higs.freq.loop import MAX_WINDING_STEP_DEG, controller_df, eigenloci_check
-    from higs.io.files import load_plant
-    from higs.lti import freqresp
+    from higs_cli.controller import Controller
+    from higs_cli.freq.loop import MAX_WINDING_STEP_DEG, controller_df, eigenloci_check
+    from higs_cli.io.files import load_plant
+    from higs_cli.lti import freqresp
 
     with tempfile.TemporaryDirectory() as d:
         (Path(d) / "p.yaml").write_text(ONE_MODE)

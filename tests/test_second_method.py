@@ -1,7 +1,7 @@
 """Audit: the headline numbers of the MEMS example, recomputed by a second, independent method.
 
 Everything used as a reference here is written from docs/theory.md (§2, §4, §5, §6 and §8) and the
-docstrings of :mod:`higs.sim.metrics`, with plain numpy/scipy: the ZOH by ``scipy.linalg.expm``,
+docstrings of :mod:`higs_cli.sim.metrics`, with plain numpy/scipy: the ZOH by ``scipy.linalg.expm``,
 the sampled loop as a Python ``for`` loop, the metrics from their documented definitions, the
 describing function from the exponential (Deenen) form and by brute-force simulation of the
 element, and G(jw) by a dense linear solve. The project's functions (``simulate``, ``design``,
@@ -196,13 +196,13 @@ def ref_peak_db(mag_fn, f_hz):
 # ---------------------------------------------------------------- fixtures
 @pytest.fixture(scope="module")
 def plant():
-    from higs.io.files import load_plant
+    from higs_cli.io.files import load_plant
     return load_plant(MEMS)
 
 
 @pytest.fixture(scope="module")
 def paper():
-    from higs.io.files import load_controller
+    from higs_cli.io.files import load_controller
     return load_controller(PAPER)
 
 
@@ -210,7 +210,7 @@ def paper():
 def cli_sim(tmp_path_factory):
     """The headline run exactly as a user gets it: `higs simulate ... --json --out`."""
     d = tmp_path_factory.mktemp("sim")
-    subprocess.run([sys.executable, "-m", "higs", "simulate", str(MEMS), "--controller", str(PAPER),
+    subprocess.run([sys.executable, "-m", "higs_cli", "simulate", str(MEMS), "--controller", str(PAPER),
                     "--json", str(d / "out.json"), "--out", str(d / "run")], check=True,
                    capture_output=True, cwd=d)
     data = np.genfromtxt(d / "run" / "timeseries.csv", delimiter=",", names=True)
@@ -245,8 +245,8 @@ def test_timeseries_csv_matches_plain_loop(cli_sim, ref_paper, ref_open):
 
 def test_simulate_api_full_precision(plant, paper, ref_paper):
     """In full precision the two loops agree to round-off (stable loop, clip is continuous)."""
-    from higs.sim import simulate
-    from higs.sim.scenarios import Scenario
+    from higs_cli.sim import simulate
+    from higs_cli.sim.scenarios import Scenario
 
     res = simulate(plant, paper, Scenario(kind="pulse"))
     _, Y, U, _, _ = ref_paper
@@ -257,9 +257,9 @@ def test_simulate_api_full_precision(plant, paper, ref_paper):
 @pytest.mark.parametrize("delay,limit", [(1, None), (2, None), (0, 0.05), (1, 0.05)])
 def test_delay_and_saturation_variants(plant, paper, delay, limit):
     """Computation delay and actuator limit (discrete.py docstring) against the plain loop."""
-    from higs.plant import Implementation
-    from higs.sim import simulate
-    from higs.sim.scenarios import Scenario
+    from higs_cli.plant import Implementation
+    from higs_cli.sim import simulate
+    from higs_cli.sim.scenarios import Scenario
 
     imp = Implementation(sample_rate_hz=FS, delay_samples=delay,
                          output_limit=None if limit is None else (limit,))
@@ -295,8 +295,8 @@ def test_headline_closed_loop_numbers(ref_paper):
 # ---------------------------------------------------------------- 2 + 3. design
 @pytest.fixture(scope="module")
 def designed(plant):
-    from higs.design import design
-    from higs.design.options import DesignOptions
+    from higs_cli.design import design
+    from higs_cli.design.options import DesignOptions
     return design(plant, DesignOptions())
 
 
@@ -368,7 +368,7 @@ def test_paper_gain_margin_and_dc_factors(cli_sim, paper, plant):
 # ---------------------------------------------------------------- 4. DF closed-loop peaks
 def test_df_resonance_peak_reduction(plant, paper):
     """12.62 dB (x), 12.47 dB (y); the refined peaks agree to 1e-6 dB (both refine off-grid)."""
-    from higs.freq.loop import frequency_response
+    from higs_cli.freq.loop import frequency_response
 
     ss = plant.ss
     fr = frequency_response(plant, paper)
@@ -394,7 +394,7 @@ def test_df_closed_form_vs_brute_force(ratio):
     a 10 Hz input). Its error is first order, ~2.3/N (docs/theory.md §6): measured 2.2e-6 at N = 1e6 for
     ratio 1, halving at 2N. Checked: (a) the error ratio is 2 +- 2 %, (b) the Richardson value
     2 D(2N) - D(N) matches the closed form to 1e-9 relative (measured 3e-12 .. 2e-11)."""
-    from higs.freq.element import describing_function
+    from higs_cli.freq.element import describing_function
 
     k_h, w = 0.6, 2 * np.pi * 10.0
     omega_h = k_h * w / ratio
@@ -412,7 +412,7 @@ def test_df_closed_form_vs_exponential_form_wide_range():
     """Project's real form vs the exponential form over k_h w/omega_h = 0.03 .. 1000. The
     exponential form cancels at low ratio (Im D ~ -2 t^2 k_h/(3 pi) from O(1) terms), so the
     tolerance is 1e-13 / t^2 relative on Im; plus the limits D -> k_h and 1.619 omega_h/w, -38.146 deg."""
-    from higs.freq.element import describing_function
+    from higs_cli.freq.element import describing_function
 
     k_h, omega_h = 0.7, 1000.0
     t = np.geomspace(0.03, 1000.0, 200)
@@ -452,7 +452,7 @@ def test_sampled_df_vs_long_run_average(ratio):
     """sampled_df (offset average) vs a 1e6-sample run at 80 kHz, ~3041 Hz (26 samples/period).
     The long-run average of a quasi-periodic response converges slowly: measured agreement
     2e-7 .. 4e-7 relative, tolerance 2e-6. The sampled DF is 6-7 % below the continuous one there."""
-    from higs.freq.element import sampled_df
+    from higs_cli.freq.element import sampled_df
 
     fs, k_h = 80_000.0, 0.6
     w = 2 * np.pi * 3000.0 * 1.0137

@@ -1,4 +1,4 @@
-"""Generate the bundled plant library (``src/higs/data/plants``, except mems_2dof.yaml) from physical models.
+"""Generate the bundled plant library (``plants/``, except mems_2dof.yaml) from physical models.
 
 Run ``python tools/make_library.py`` from the repository root; the outputs are committed. Every
 number is printed to full precision (``repr``), and no ``precision`` key is written, so each file
@@ -14,13 +14,13 @@ from pathlib import Path
 
 import numpy as np
 
-HERE = Path(__file__).resolve().parents[1] / "src" / "higs" / "data" / "plants"
+HERE = Path(__file__).resolve().parents[1] / "plants"
 sys.path.insert(0, str(HERE.parents[2]))
 
-from higs.io.atomic import write_text  # noqa: E402
-from higs.lti import freqresp  # noqa: E402
-from higs.lti.models import mass_spring_chain, modal_plant, random_collocated_modal  # noqa: E402
-from higs.plant import StateSpace  # noqa: E402
+from higs_cli.io.atomic import write_text  # noqa: E402
+from higs_cli.lti import freqresp  # noqa: E402
+from higs_cli.lti.models import mass_spring_chain, modal_plant, random_collocated_modal  # noqa: E402
+from higs_cli.plant import StateSpace  # noqa: E402
 
 TWO_PI = 2 * math.pi
 
@@ -88,7 +88,7 @@ def beam_modes(n_modes: int = 5, x_a: float = 0.3, f1_hz: float = 10.0, zeta: fl
 def library() -> dict[str, str]:
     """File name -> file text, for every generated plant."""
     out: dict[str, str] = {}
-    chain_src = ("Lumped mass-spring-damper chain, higs.lti.models.mass_spring_chain; physics: "
+    chain_src = ("Lumped mass-spring-damper chain, higs_cli.lti.models.mass_spring_chain; physics: "
                  "a collocated force/position pair is NI, strictly NI with damping in every mode "
                  "(Petersen & Lanzon, IEEE Control Systems Magazine 30(5), 2010).")
     m2, k2, c2 = [1.0, 0.5], [1000.0, 500.0], [0.5, 0.2]
@@ -114,21 +114,21 @@ def library() -> dict[str, str]:
         "(10, 40, 90, 160, 250 Hz), 0.5 % modal damping, collocated point force and displacement "
         "at x = 0.3 L.", "Modal model of an Euler-Bernoulli beam, omega_i = i^2 omega_1, "
         "phi_i(x) = sqrt(2) sin(i pi x) (Preumont, Vibration Control of Active Structures, ch. 2); "
-        "built with higs.lti.models.modal_plant.", "strictly_ni", beam)
+        "built with higs_cli.lti.models.modal_plant.", "strictly_ni", beam)
     free = mass_spring_chain([1.0, 0.25], [0.0, 400.0], [0.0, 0.4], force_at=[0], grounded=False)
     out["free_mass_flexible.yaml"] = plant_yaml(
         "free_mass_flexible", "Free (ungrounded) 1 kg mass carrying a 0.25 kg mass on a 400 N/m "
         "spring with a 0.4 N s/m damper; force and position of the free mass. G(s) has a double "
         "pole at the origin (rigid-body mode), so det A = 0 and the NI lemma needs its "
         "generalised (P >= 0) form; the plant is NI but not strictly NI.",
-        "higs.lti.models.mass_spring_chain(grounded=False); NI with poles at the origin: Mabrok, "
+        "higs_cli.lti.models.mass_spring_chain(grounded=False); NI with poles at the origin: Mabrok, "
         "Kallapur, Petersen & Lanzon, IEEE TAC 59(10), 2014.", "ni", free)
     w0 = TWO_PI * 50.0
     out["undamped_oscillator.yaml"] = plant_yaml(
         "undamped_oscillator", "Lossless oscillator G(s) = 1/(s^2 + omega_0^2), omega_0 = 2 pi 50 "
         "rad/s: poles on the imaginary axis, NI but not strictly NI.",
         "Textbook example (Lanzon & Petersen, IEEE TAC 53(4), 2008); "
-        "higs.lti.models.modal_plant with zeta = 0.", "ni",
+        "higs_cli.lti.models.modal_plant with zeta = 0.", "ni",
         modal_plant([w0], [0.0], np.array([[1.0]])))
     out["noncollocated_chain2.yaml"] = plant_yaml(
         "noncollocated_chain2", "The two-mass chain of chain2_collocated with the force on mass 1 "
@@ -139,7 +139,7 @@ def library() -> dict[str, str]:
     out["velocity_output.yaml"] = plant_yaml(
         "velocity_output", "First two beam modes with a collocated velocity sensor: s G(s) is "
         "positive real, not NI (Im G > 0 below the first resonance).",
-        "beam_pinned_5modes with output='velocity' in higs.lti.models.modal_plant.", "not_ni", vel)
+        "beam_pinned_5modes with output='velocity' in higs_cli.lti.models.modal_plant.", "not_ni", vel)
     base = mass_spring_chain(m2, k2, c2, force_at=[0])
     out["sign_flipped.yaml"] = plant_yaml(
         "sign_flipped", "chain2_collocated with the sensor sign reversed (C -> -C): G(0) < 0 and "
@@ -151,20 +151,20 @@ def library() -> dict[str, str]:
         "spillover_hf", "Two collocated low-frequency modes (20, 80 Hz) and a third mode at 1500 Hz "
         "whose residue has the wrong sign (sensor and actuator on opposite sides of a node line of "
         "that mode): NI in the control band, a violation band around 1500 Hz.",
-        "higs.lti.models.modal_plant with phi_out[2] = -phi_in[2]; the spillover situation of "
+        "higs_cli.lti.models.modal_plant with phi_out[2] = -phi_in[2]; the spillover situation of "
         "Das, Pota & Petersen, IEEE TCST 22(4), 2014.", "not_ni", spill)
     big = random_collocated_modal(np.random.default_rng(20261212), 22, 4, omega_range=(50.0, 5000.0),
                                   zeta_range=(0.005, 0.05))
     out["large_modal_4x4.yaml"] = plant_yaml(
         "large_modal_4x4", "Random collocated modal plant: 22 modes (44 states) between 50 and 5000 "
         "rad/s, damping 0.5-5 %, 4 collocated actuator/sensor pairs.",
-        "higs.lti.models.random_collocated_modal(np.random.default_rng(20261212), 22, 4, "
+        "higs_cli.lti.models.random_collocated_modal(np.random.default_rng(20261212), 22, 4, "
         "omega_range=(50, 5000), zeta_range=(0.005, 0.05)).", "strictly_ni", big)
     w3 = 10.0 ** np.arange(1.0, 4.01, 0.5)
     out["three_decade_modal.yaml"] = plant_yaml(
         "three_decade_modal", "Seven lightly damped collocated modes (zeta = 0.2 %) from 10 to 10000 "
         "rad/s, residues 1 ... 0.4: a badly scaled but strictly NI plant (the NI-lemma LMI needs "
-        "scaling here).", "higs.lti.models.modal_plant, omega = 10^(1, 1.5, ..., 4) rad/s.",
+        "scaling here).", "higs_cli.lti.models.modal_plant, omega = 10^(1, 1.5, ..., 4) rad/s.",
         "strictly_ni", modal_plant(w3, np.full(w3.size, 0.002), np.linspace(1.0, 0.4, w3.size)[None, :]))
     out["frd_beam_measured.yaml"] = plant_yaml(
         "frd_beam_measured", "Frequency-response data only (no model): 400 log-spaced points from "

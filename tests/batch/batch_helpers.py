@@ -7,7 +7,7 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
-from higs.data import plants_dir  # noqa: E402
+from higs_cli.data import plants_dir  # noqa: E402
 
 PLANTS = plants_dir()  # the installed package's bundled library
 SMALL = ("chain2_collocated", "undamped_oscillator", "sign_flipped", "velocity_output", "beam_pinned_5modes")

@@ -12,11 +12,11 @@ from pathlib import Path
 
 from batch_helpers import ROOT, check_junit  # noqa: E402  (on sys.path via conftest)
 
-from higs.batch.core import HOOK_ENV, read_results
+from higs_cli.batch.core import HOOK_ENV, read_results
 
 
 def higs(*args: str, env: dict | None = None, cwd: Path | None = None) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "higs", *args], capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "higs_cli", *args], capture_output=True, text=True,
                           env={**os.environ, **(env or {})}, cwd=cwd or ROOT, timeout=240)
 
 
@@ -63,7 +63,7 @@ def test_exit_codes_json_and_junit(tmp_path, lib_with_bad):
 def test_killed_run_resumes_without_redoing_or_losing(tmp_path, small_lib):
     results = tmp_path / "run.jsonl"
     slow = {"sign_flipped": 120, "undamped_oscillator": 120, "velocity_output": 120}
-    cmd = [sys.executable, "-m", "higs", "batch", str(small_lib), "--steps", "load", "-q",
+    cmd = [sys.executable, "-m", "higs_cli", "batch", str(small_lib), "--steps", "load", "-q",
            "--results", str(results)]
     proc = subprocess.Popen(cmd, cwd=tmp_path, start_new_session=True, stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL, env={**os.environ, HOOK_ENV: json.dumps({"sleep": slow})})

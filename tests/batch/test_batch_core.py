@@ -13,10 +13,10 @@ from batch_helpers import PLANTS, SMALL, strip_volatile  # noqa: E402  (on sys.p
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from higs.batch.core import HOOK_ENV, BatchOptions, NoPlants, ResultsLog, discover, file_hash, read_results, reusable, run_batch
-from higs.batch.steps import StepSkipped, parse_steps
-from higs.batch.worker import Task, run_plant
-from higs.errors import NegativeResult
+from higs_cli.batch.core import HOOK_ENV, BatchOptions, NoPlants, ResultsLog, discover, file_hash, read_results, reusable, run_batch
+from higs_cli.batch.steps import StepSkipped, parse_steps
+from higs_cli.batch.worker import Task, run_plant
+from higs_cli.errors import NegativeResult
 
 
 # ---------------------------------------------------------------- stand-in steps
@@ -198,7 +198,7 @@ def test_junit_classifies_outcomes(lib_with_bad, tmp_path):
 
     from batch_helpers import check_junit
 
-    from higs.report.junit import junit_xml
+    from higs_cli.report.junit import junit_xml
 
     files = discover([str(lib_with_bad)])
     res = run_batch(files, BatchOptions(steps=("certify", "design"), in_process=True, step_funcs=STANDIN,
@@ -228,8 +228,8 @@ def test_junit_counts_and_any_message_text(outcomes):
     surrogates, markup) still gives a parseable document."""
     import xml.etree.ElementTree as ET
 
-    from higs.batch.core import BatchResult
-    from higs.report.junit import junit_xml
+    from higs_cli.batch.core import BatchResult
+    from higs_cli.report.junit import junit_xml
 
     recs = [{"plant_file": f"p{i}.yaml", "name": f"<p{i}&>", "status": "pass",
              "steps": {"certify": {"status": s, "message": m, "numbers": {"x": i}, "seconds": 0.5}}}

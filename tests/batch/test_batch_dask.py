@@ -11,7 +11,7 @@ pytest.importorskip("distributed")  # Dask is an optional extra (higs[dask])
 
 from batch_helpers import strip_volatile  # noqa: E402  (on sys.path via conftest)
 
-from higs.batch.core import HOOK_ENV, BatchOptions, discover, make_tasks, read_results, run_batch  # noqa: E402
+from higs_cli.batch.core import HOOK_ENV, BatchOptions, discover, make_tasks, read_results, run_batch  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -56,7 +56,7 @@ def test_cli_scheduler_option(cluster, small_lib, tmp_path):
     outs = {}
     for label, extra in (("dask", ["--scheduler", cluster.scheduler_address]), ("local", ["--jobs", "2"])):
         out = tmp_path / f"{label}.json"
-        r = subprocess.run([sys.executable, "-m", "higs", "batch", str(small_lib), "--steps", "load",
+        r = subprocess.run([sys.executable, "-m", "higs_cli", "batch", str(small_lib), "--steps", "load",
                             "-q", "--json", str(out), *extra], capture_output=True, text=True, cwd=tmp_path,
                            env=dict(os.environ), timeout=120)
         assert r.returncode == 0, r.stderr
@@ -75,7 +75,7 @@ def test_worker_without_the_files_rebuilds_them_from_the_task(tmp_path):
 
     from batch_helpers import BAD_YAML, PLANTS
 
-    from higs.batch.worker import run_plant
+    from higs_cli.batch.worker import run_plant
 
     lib = tmp_path / "lib"
     (lib / "data").mkdir(parents=True)

@@ -11,13 +11,13 @@ from pathlib import Path
 import pytest
 from batch_helpers import ROOT  # noqa: E402  (on sys.path via conftest)
 
-from higs.batch.core import BatchOptions, discover, read_results, run_batch
-from higs.batch.results import ResultsBusy, ResultsLog, default_results_path
-from higs.errors import InputError
+from higs_cli.batch.core import BatchOptions, discover, read_results, run_batch
+from higs_cli.batch.results import ResultsBusy, ResultsLog, default_results_path
+from higs_cli.errors import InputError
 
 
 def higs(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "higs", *args], capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "higs_cli", *args], capture_output=True, text=True,
                           cwd=cwd or ROOT, timeout=300)
 
 
@@ -34,7 +34,7 @@ def test_second_log_on_the_same_file_is_refused_until_the_first_closes(tmp_path)
 
 def test_concurrent_batches_record_every_plant_once_or_refuse(small_lib, tmp_path):
     results = tmp_path / "r.jsonl"
-    cmd = [sys.executable, "-m", "higs", "batch", str(small_lib), "--steps", "load", "--jobs", "0", "-q",
+    cmd = [sys.executable, "-m", "higs_cli", "batch", str(small_lib), "--steps", "load", "--jobs", "0", "-q",
            "--results", str(results)]
     procs = [subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
              for _ in range(2)]
@@ -81,7 +81,7 @@ def test_parent_does_not_parse_plant_files(small_lib, tmp_path, monkeypatch):
     monkeypatch.setattr(yaml, "safe_load", no_parse)
     monkeypatch.setattr(yaml, "load", no_parse)
     files = discover([str(small_lib)])
-    from higs.batch.core import make_tasks
+    from higs_cli.batch.core import make_tasks
 
     tasks = make_tasks(files, BatchOptions(steps=("load",)))
     assert [t.file_hash for t in tasks] == [""] * len(files)  # hashed by the worker
@@ -122,7 +122,7 @@ def test_edge_options_are_one_line(small_lib, tmp_path):
 
 def test_scheduler_that_refuses_is_one_line_after_the_connect_timeout(small_lib):
     pytest.importorskip("distributed")
-    from higs.batch import pool
+    from higs_cli.batch import pool
 
     with pytest.raises(InputError.__mro__[1]) as info:  # ArgumentError is a HigsError
         pool.connect("tcp://127.0.0.1:1", timeout_s=1.0)
@@ -140,11 +140,11 @@ def test_ctrl_c_in_batch_prints_no_worker_tracebacks(small_lib, tmp_path):
     import signal
     import time
 
-    from higs.batch.core import HOOK_ENV
+    from higs_cli.batch.core import HOOK_ENV
 
     stems = [p.stem for p in small_lib.glob("*.yaml")]
     env = {**os.environ, HOOK_ENV: json.dumps({"sleep": {s: 120 for s in stems}})}
-    p = subprocess.Popen([sys.executable, "-m", "higs", "batch", str(small_lib), "--steps", "load", "-j", "2",
+    p = subprocess.Popen([sys.executable, "-m", "higs_cli", "batch", str(small_lib), "--steps", "load", "-j", "2",
                           "-q", "--results", str(tmp_path / "r.jsonl")], stdout=subprocess.PIPE,
                          stderr=subprocess.PIPE, text=True, env=env, start_new_session=True, cwd=tmp_path)
     time.sleep(15)  # let the workers start (whenever it lands, no process may print a traceback)
@@ -196,7 +196,7 @@ def test_dask_payloads_are_built_without_parsing(tmp_path, monkeypatch):
     which FRD file the plant uses is resolved by the task. A FIFO named as data is never opened."""
     import threading
 
-    from higs.batch.core import make_tasks
+    from higs_cli.batch.core import make_tasks
 
     lib = _frd_lib(tmp_path)
     files = discover([str(lib)])

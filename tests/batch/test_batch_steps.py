@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from batch_helpers import PLANTS  # noqa: E402  (on sys.path via conftest)
 
-from higs.batch.core import file_hash
-from higs.batch.worker import Task, run_plant
+from higs_cli.batch.core import file_hash
+from higs_cli.batch.worker import Task, run_plant
 
 
 def _run(path: Path, steps: tuple[str, ...]) -> dict:
@@ -19,7 +19,7 @@ def _run(path: Path, steps: tuple[str, ...]) -> dict:
 @pytest.mark.parametrize("stem", ["chain3_mimo_2x2", "beam_pinned_5modes", "sign_flipped"])
 def test_certify_numbers_match_an_independent_dc_gain(stem):
     """G(0) numbers in the record equal -C A^-1 B from a plain solve; k_h bound = 1/lambda_max."""
-    from higs.io.files import load_plant
+    from higs_cli.io.files import load_plant
 
     path = PLANTS / f"{stem}.yaml"
     ss = load_plant(path).ss

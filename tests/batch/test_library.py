@@ -13,8 +13,8 @@ import pytest
 import yaml
 from batch_helpers import PLANTS, ROOT, check_junit  # noqa: E402  (on sys.path via conftest)
 
-from higs.io.files import load_plant
-from higs.lti import freqresp
+from higs_cli.io.files import load_plant
+from higs_cli.lti import freqresp
 
 GENERATED = sorted(p for p in PLANTS.glob("*.yaml") if p.name != "mems_2dof.yaml")
 
@@ -101,7 +101,7 @@ def test_expectation_agrees_with_physics(path):
 def test_ci_run_on_library_passes_and_junit_validates(tmp_path):
     """The CI command: `higs batch plants/ --jobs 2 --junit report.xml` exits 0."""
     junit, out = tmp_path / "report.xml", tmp_path / "out.json"
-    r = subprocess.run([sys.executable, "-m", "higs", "batch", str(PLANTS), "--jobs", "2",
+    r = subprocess.run([sys.executable, "-m", "higs_cli", "batch", str(PLANTS), "--jobs", "2",
                         "--junit", str(junit), "--json", str(out)], capture_output=True, text=True,
                        cwd=tmp_path, timeout=240)
     import json

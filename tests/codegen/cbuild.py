@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from higs.io.atomic import write_text
+from higs_cli.io.atomic import write_text
 
 CFLAGS = ["-std=c11", "-O2", "-ffp-contract=off", "-Wall", "-Wextra", "-pedantic", "-Werror"]
 

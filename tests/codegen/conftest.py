@@ -8,7 +8,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from higs.io.files import load_controller, load_plant
+from higs_cli.io.files import load_controller, load_plant
 
 
 @pytest.fixture(scope="session")

@@ -8,10 +8,10 @@ import sys
 
 import numpy as np
 
-from higs.io.files import load_controller, load_plant
-from higs.plant import Implementation
-from higs.sim.engine import simulate
-from higs.sim.scenarios import Scenario
+from higs_cli.io.files import load_controller, load_plant
+from higs_cli.plant import Implementation
+from higs_cli.sim.engine import simulate
+from higs_cli.sim.scenarios import Scenario
 
 CASES = {"mems_d0": ("mems_2dof", None, Implementation(delay_samples=0)),
          "mems_d1": ("mems_2dof", None, Implementation(delay_samples=1, output_limit=(0.05,))),

@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 from cbuild import bits, drive, shared_library, write
 
-from higs.codegen import controller_spec, generate
-from higs.plant import Implementation
-from higs.sim.engine import simulate
-from higs.sim.scenarios import Scenario
+from higs_cli.codegen import controller_spec, generate
+from higs_cli.plant import Implementation
+from higs_cli.sim.engine import simulate
+from higs_cli.sim.scenarios import Scenario
 
 
 def _case(plant, ctrl, override, scenario, tmp_path, prefix):

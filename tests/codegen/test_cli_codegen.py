@@ -10,8 +10,8 @@ import pytest
 from cbuild import CFLAGS, cc
 from typer.testing import CliRunner
 
-from higs.cli.app import app
-from higs.data import bundled
+from higs_cli.cli.app import app
+from higs_cli.data import bundled
 
 runner = CliRunner()
 
@@ -21,7 +21,7 @@ def _run(*args):
 
 
 def test_writes_all_files_atomically(tmp_path, monkeypatch):
-    import higs.io.atomic as atomic
+    import higs_cli.io.atomic as atomic
 
     written = []
     real_write = atomic.write_bytes

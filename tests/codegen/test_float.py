@@ -7,11 +7,11 @@ from dataclasses import replace
 import numpy as np
 from cbuild import drive, harness, shared_library, write
 
-from higs.codegen import controller_spec, generate, loop_spec
-from higs.codegen.reference import float_deviation, run_controller
-from higs.plant import Implementation
-from higs.sim.engine import simulate
-from higs.sim.scenarios import Scenario
+from higs_cli.codegen import controller_spec, generate, loop_spec
+from higs_cli.codegen.reference import float_deviation, run_controller
+from higs_cli.plant import Implementation
+from higs_cli.sim.engine import simulate
+from higs_cli.sim.scenarios import Scenario
 
 # The stated bound (docs/codegen.md): single precision moves the MEMS pulse response by at most
 # 1e-6 of max |y|; measured 7.9e-8 (float32 rounds at 6e-8 relative, the loop does not amplify it).

@@ -10,7 +10,7 @@ from cbuild import CFLAGS, cc
 from hypothesis import given
 from hypothesis import strategies as st
 
-from higs.codegen.literals import c_double, c_float
+from higs_cli.codegen.literals import c_double, c_float
 
 
 @given(st.floats(allow_nan=False, allow_infinity=False))

@@ -16,14 +16,14 @@ import pytest
 from cbuild import bits, harness, write
 from engine_nofma import CASES, run
 
-from higs.codegen import controller_spec, generate, loop_spec
-from higs.sim.scenarios import Scenario
+from higs_cli.codegen import controller_spec, generate, loop_spec
+from higs_cli.sim.scenarios import Scenario
 
 HERE = Path(__file__).parent
 
 
 def _harness(case, cascade_file, tmp_path):
-    from higs.io.files import load_controller, load_plant
+    from higs_cli.io.files import load_controller, load_plant
 
     plant_name, ctrl_name, override = CASES[case]
     plant = load_plant(plant_name)

@@ -8,7 +8,7 @@ import re
 import pytest
 from typer.testing import CliRunner
 
-from higs.cli.app import app
+from higs_cli.cli.app import app
 from tests.conftest import MEMS_FILE, PAPER_CTRL_FILE, PLANTS
 
 runner = CliRunner()
@@ -27,9 +27,9 @@ def main_job(tmp_path_factory):
 
 
 def test_main_job_outputs(main_job, mems_plant):
-    from higs.design.lmi import gain_report
-    from higs.io.files import load_controller
-    from higs.lti import dc_gain
+    from higs_cli.design.lmi import gain_report
+    from higs_cli.io.files import load_controller
+    from higs_cli.lti import dc_gain
 
     d, res = main_job
     assert res.exit_code == 0, res.output

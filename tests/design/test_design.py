@@ -7,25 +7,25 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from higs.design import DesignOptions, controller_yaml, design
-from higs.design.lmi import gain_report
-from higs.errors import InputError, NegativeResult
-from higs.lti import dc_gain
-from higs.lti.models import modal_plant
-from higs.plant import Implementation, Plant
-from higs.sim.scenarios import Scenario
+from higs_cli.design import DesignOptions, controller_yaml, design
+from higs_cli.design.lmi import gain_report
+from higs_cli.errors import InputError, NegativeResult
+from higs_cli.lti import dc_gain
+from higs_cli.lti.models import modal_plant
+from higs_cli.plant import Implementation, Plant
+from higs_cli.sim.scenarios import Scenario
 from tests.conftest import PLANTS
 
 
 def stub_certify(plant, verdict):
-    """Stand-in for higs.ni.certify (only the fields design reads)."""
+    """Stand-in for higs_cli.ni.certify (only the fields design reads)."""
     return SimpleNamespace(verdict=verdict, dc_gain=dc_gain(plant.ss), nearby=None, summary=f"stub {verdict}")
 
 
 def worst_settling(plant, ctrl, scenario):
     """Second path: the single-run engine and its own metrics (not the batch kernel)."""
-    from higs.sim.discrete import simulate_discrete
-    from higs.sim.metrics import output_metrics
+    from higs_cli.sim.discrete import simulate_discrete
+    from higs_cli.sim.metrics import output_metrics
 
     imp = plant.implementation.merged(ctrl.implementation)
     tr = simulate_discrete(plant.ss, ctrl, scenario, imp)
@@ -55,7 +55,7 @@ def test_mems_design_meets_done_criteria(mems_plant, paper_controller, mems_desi
 
 
 def test_controller_file_round_trip(tmp_path, mems_plant, mems_design):
-    from higs.io.files import check_controller_fits, load_controller
+    from higs_cli.io.files import check_controller_fits, load_controller
 
     path = tmp_path / "ctrl.yaml"
     path.write_text(controller_yaml(mems_design))
@@ -83,7 +83,7 @@ def test_not_ni_is_refused_and_force_labels(tmp_path):
     opts = DesignOptions(scenario=Scenario(kind="step", duration_s=0.05), grid_points=7, refine_rounds=1)
     # issue 11: a not-NI plant is no longer refused when the loop certificate holds (K_h as designed or
     # its largest certified scale); the controller is then certified again from scratch
-    from higs.loop import certify_loop
+    from higs_cli.loop import certify_loop
 
     r0 = design(plant, opts, certify_result=stub_certify(plant, "not_ni"))
     assert r0.guarantee.startswith("loop_")
@@ -100,7 +100,7 @@ def test_not_ni_is_refused_and_force_labels(tmp_path):
 
 
 def test_cascade_design_respects_conditions(tmp_path):
-    from higs.io.files import load_controller
+    from higs_cli.io.files import load_controller
 
     ss = modal_plant([2 * np.pi * 500], [0.05], np.array([[1.0]]))
     ss = type(ss)(ss.A, ss.B * 1e7, ss.C, ss.D)
@@ -135,7 +135,7 @@ def test_fixed_objective_sweeps_only_omega(mems_plant):
 
 
 def test_scenario_adapts_to_slow_plants(mems_plant):
-    from higs.design.core import resolve_scenario
+    from higs_cli.design.core import resolve_scenario
 
     sc, notes = resolve_scenario(mems_plant, DesignOptions())
     assert sc == Scenario() and not notes          # the paper's experiment, unchanged for the MEMS
@@ -157,9 +157,9 @@ def test_pole_at_origin_is_refused_with_reason():
 
 
 def test_frd_only_plant_uses_describing_function_and_says_so(tmp_path):
-    from higs.freq.loop import tune_omega_frd
-    from higs.io.files import load_controller, load_plant
-    from higs.report.design_report import write_report
+    from higs_cli.freq.loop import tune_omega_frd
+    from higs_cli.io.files import load_controller, load_plant
+    from higs_cli.report.design_report import write_report
 
     plant = load_plant(PLANTS / "frd_beam_measured.yaml")
     G0 = plant.frd.response[0].real   # stand-in for certify's FRD DC estimate

@@ -9,9 +9,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from higs.design.lmi import gain_report, solve_gains
-from higs.errors import NegativeResult
-from higs.lti import dc_gain
+from higs_cli.design.lmi import gain_report, solve_gains
+from higs_cli.errors import NegativeResult
+from higs_cli.lti import dc_gain
 
 
 def lam_max_sym(G0):

@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from higs.design import DesignOptions, design
-from higs.design.small_gain import NOTE, higs_gain_bound, small_gain_bands, sup_sigma_frd, sup_sigma_model
-from higs.lti import freqresp
-from higs.plant import FrequencyData, Plant, StateSpace
+from higs_cli.design import DesignOptions, design
+from higs_cli.design.small_gain import NOTE, higs_gain_bound, small_gain_bands, sup_sigma_frd, sup_sigma_model
+from higs_cli.lti import freqresp
+from higs_cli.plant import FrequencyData, Plant, StateSpace
 from tests.conftest import PLANTS
 
 SPILLOVER_FILE = PLANTS / "spillover_hf.yaml"
@@ -105,7 +105,7 @@ def test_mems_bands_below_one_and_match_brute_force(mems_plant, mems_result):
 
 
 def test_spillover_wrong_sign_mode_band_is_reported():
-    from higs.io.files import load_plant
+    from higs_cli.io.files import load_plant
 
     plant = load_plant(SPILLOVER_FILE)
     r = design(plant, replace(DesignOptions(), force=True))
@@ -122,7 +122,7 @@ def test_spillover_wrong_sign_mode_band_is_reported():
 
 
 def test_cli_prints_one_line_per_band():
-    from higs.cli.app import app
+    from higs_cli.cli.app import app
 
     res = CliRunner().invoke(app, ["design", str(SPILLOVER_FILE), "--force", "-q"], terminal_width=400)
     assert res.exit_code == 0, res.output

@@ -6,8 +6,8 @@ import textwrap
 
 import pytest
 
-from higs.errors import InputError
-from higs.io.files import check_controller_fits, load_controller, load_plant
+from higs_cli.errors import InputError
+from higs_cli.io.files import check_controller_fits, load_controller, load_plant
 
 
 def write(tmp_path, text):
@@ -80,7 +80,7 @@ def test_controller_must_fit_the_plant(tmp_path, mems_plant):
 
 
 def test_implementation_override_can_reset_delay_to_zero():
-    from higs.plant import Implementation
+    from higs_cli.plant import Implementation
 
     plant_imp = Implementation(sample_rate_hz=80000, delay_samples=1)
     assert plant_imp.merged(Implementation(delay_samples=0)).delay == 0

@@ -6,8 +6,8 @@ import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from higs.errors import InputError
-from higs.io.files import load_controller, load_plant
+from higs_cli.errors import InputError
+from higs_cli.io.files import load_controller, load_plant
 
 scalars = st.one_of(st.none(), st.booleans(), st.integers(-10**6, 10**6),
                     st.floats(allow_nan=True, allow_infinity=True), st.text(max_size=8))
@@ -67,7 +67,7 @@ def test_controller_loader_raises_only_input_errors(tmp_path, doc):
 def test_certify_cli_on_garbage_exits_2_with_one_line(tmp_path, doc):
     from typer.testing import CliRunner
 
-    from higs.cli.app import app
+    from higs_cli.cli.app import app
 
     path = tmp_path / "p.yaml"
     path.write_text(yaml.safe_dump(doc, allow_unicode=True))

@@ -7,10 +7,10 @@ import textwrap
 import numpy as np
 import pytest
 
-from higs.errors import InputError
-from higs.io.files import load_plant
-from higs.lti import freqresp
-from higs.lti.models import modal_plant
+from higs_cli.errors import InputError
+from higs_cli.io.files import load_plant
+from higs_cli.lti import freqresp
+from higs_cli.lti.models import modal_plant
 
 GOOD = """\
 name: two_mode

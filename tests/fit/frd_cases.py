@@ -10,7 +10,7 @@ Every case keeps its true model, so a test compares the fit with the truth, neve
   so ``E|G_data - G|^2 = SIGMA^2 |G|^2`` and the relative misfit of the true model against the data
   has median ``SIGMA sqrt(ln 2) = 0.83 SIGMA``;
 - responses are evaluated here by a plain dense solve, ``C (j w I - A)^-1 B + D``, not by
-  ``higs.lti.freqresp``.
+  ``higs_cli.lti.freqresp``.
 """
 
 from __future__ import annotations
@@ -20,10 +20,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from higs.data import plants_dir
-from higs.io.files import load_plant
-from higs.lti.models import modal_plant
-from higs.plant import FrequencyData, StateSpace
+from higs_cli.data import plants_dir
+from higs_cli.io.files import load_plant
+from higs_cli.lti.models import modal_plant
+from higs_cli.plant import FrequencyData, StateSpace
 
 SIGMA = 0.01            # relative noise level (rms of |noise| / |G|)
 N_POINTS = 500          # target grid size (the issue asks for 400-600)

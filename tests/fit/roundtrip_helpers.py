@@ -14,7 +14,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import frd_cases as F  # noqa: E402
 
-from higs.fit import fit_frd  # noqa: E402
+from higs_cli.fit import fit_frd  # noqa: E402
 
 SIGMA = F.SIGMA
 NI_VERDICTS = ("ni", "strictly_ni")
@@ -42,8 +42,8 @@ def fitted(name: str, modes: int | None = -1):
 @lru_cache(maxsize=None)
 def bundled_beam():
     """frd_beam_measured as a user has it (data only, 400 points, noise-free) and its fit."""
-    from higs.data import plants_dir
-    from higs.io.files import load_plant
+    from higs_cli.data import plants_dir
+    from higs_cli.io.files import load_plant
 
     frd = load_plant(plants_dir() / "frd_beam_measured.yaml").frd
     return frd, fit_frd(frd, modes=5)

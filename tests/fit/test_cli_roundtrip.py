@@ -20,15 +20,15 @@ import yaml
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import frd_cases as F  # noqa: E402
 
-from higs.errors import InputError  # noqa: E402
-from higs.io.files import load_plant  # noqa: E402
-from higs.plant import FrequencyData  # noqa: E402
+from higs_cli.errors import InputError  # noqa: E402
+from higs_cli.io.files import load_plant  # noqa: E402
+from higs_cli.plant import FrequencyData  # noqa: E402
 
 NI_VERDICTS = ("ni", "strictly_ni")
 
 
 def higs(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "higs", *map(str, args)], cwd=cwd, capture_output=True,
+    return subprocess.run([sys.executable, "-m", "higs_cli", *map(str, args)], cwd=cwd, capture_output=True,
                           text=True, timeout=300)
 
 
@@ -119,7 +119,7 @@ def _few_points():
 
 
 def _non_square():
-    from higs.lti.models import mass_spring_chain
+    from higs_cli.lti.models import mass_spring_chain
 
     ss = mass_spring_chain([1.0, 0.5], [1000.0, 500.0], [0.5, 0.2], force_at=[0], measure_at=[0, 1])
     w = np.geomspace(2.0, 500.0, 200)
@@ -127,7 +127,7 @@ def _non_square():
 
 
 def test_core_bad_input_raises_input_error():
-    from higs.fit import fit_frd
+    from higs_cli.fit import fit_frd
 
     w, G = _few_points()
     with pytest.raises(InputError):

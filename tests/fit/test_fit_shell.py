@@ -17,13 +17,13 @@ import pytest
 sys.path.insert(0, str(Path(__file__).parent))
 from unit_helpers import noisy_frd  # noqa: E402
 
-from higs.io.files import load_plant  # noqa: E402
+from higs_cli.io.files import load_plant  # noqa: E402
 
 MODEL_BASED_OMEGA_H = 19769.0  # `higs design beam_pinned_5modes` (time-domain sweep of the model), README
 
 
 def _higs(*args: str, cwd: Path) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "higs", *args], cwd=cwd, capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "higs_cli", *args], cwd=cwd, capture_output=True, text=True,
                           timeout=600)
 
 
@@ -57,7 +57,7 @@ def test_fit_writes_a_model_file_that_keeps_the_data(chain_frd_dir):
     text = (d / "out/model.yaml").read_text()
     assert "file: ../data.npz" in text and "frequency_unit: Hz" in text
     # full precision: the model in the file reproduces the fit's misfit
-    from higs.lti import freqresp
+    from higs_cli.lti import freqresp
 
     G = freqresp(model.ss, model.frd.omega_rad_s)
     err = np.linalg.norm(G - model.frd.response, axis=(1, 2)) / np.linalg.norm(model.frd.response, axis=(1, 2))
@@ -84,7 +84,7 @@ def test_fit_refuses_a_plant_without_data(tmp_path):
 
 
 def test_frd_only_tuning_uses_the_k_h_scaling_and_reports_the_reduction():
-    from higs.freq.loop import tune_omega_frd
+    from higs_cli.freq.loop import tune_omega_frd
 
     plant = load_plant("frd_beam_measured")
     k = 1.0 / plant.frd.response[0, 0, 0].real / 2  # half the DC limit, like a design's gain
@@ -97,7 +97,7 @@ def test_frd_only_tuning_uses_the_k_h_scaling_and_reports_the_reduction():
 
 
 def test_frd_only_tuning_warns_on_a_grid_edge():
-    from higs.freq.loop import tune_omega_frd
+    from higs_cli.freq.loop import tune_omega_frd
 
     plant = load_plant("frd_beam_measured")
     t = tune_omega_frd(plant, (1800.0,), "higs", grid=[10.0, 20.0, 40.0])

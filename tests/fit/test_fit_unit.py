@@ -1,4 +1,4 @@
-"""Unit tests of higs.fit: vector fitting, the NI modal fit, the kyp fit, errors.
+"""Unit tests of higs_cli.fit: vector fitting, the NI modal fit, the kyp fit, errors.
 
 Every numerical check compares with something independent of the fit: the true model's poles
 (eigenvalues of its A), the closed-form nearest PSD matrix, a second realization formula,
@@ -18,14 +18,14 @@ from hypothesis import strategies as st
 sys.path.insert(0, str(Path(__file__).parent))
 from unit_helpers import band_of, noisy_frd, true_modes  # noqa: E402
 
-from higs.errors import InputError, NegativeResult
-from higs.fit import FitPole, FitResult, fit_frd
-from higs.fit.modal import ModalModel, evaluate, fit_modal_residues, psd_clip, to_state_space
-from higs.fit.vf import initial_poles, split_poles, vector_fit
-from higs.io.files import load_plant
-from higs.lti import freqresp
-from higs.lti.models import modal_plant, random_collocated_modal
-from higs.plant import FrequencyData
+from higs_cli.errors import InputError, NegativeResult
+from higs_cli.fit import FitPole, FitResult, fit_frd
+from higs_cli.fit.modal import ModalModel, evaluate, fit_modal_residues, psd_clip, to_state_space
+from higs_cli.fit.vf import initial_poles, split_poles, vector_fit
+from higs_cli.io.files import load_plant
+from higs_cli.lti import freqresp
+from higs_cli.lti.models import modal_plant, random_collocated_modal
+from higs_cli.plant import FrequencyData
 
 
 def _lam_min(G: np.ndarray) -> np.ndarray:
@@ -88,8 +88,8 @@ def test_realization_matches_the_modal_formula():
 @given(seed=st.integers(0, 10_000), p=st.integers(1, 2))
 def test_modal_fit_is_ni_whatever_the_data(seed, p):
     """Random complex data (not NI at all): the fitted model is still NI, by a dense scan and certify."""
-    from higs.ni import certify
-    from higs.plant import Plant
+    from higs_cli.ni import certify
+    from higs_cli.plant import Plant
 
     rng = np.random.default_rng(seed)
     w = np.geomspace(1, 1e3, 120)
@@ -154,8 +154,8 @@ def test_lossless_data_get_a_mode_on_the_axis():
 
 
 def test_non_collocated_data_give_an_ni_model_and_name_the_band():
-    from higs.ni import certify
-    from higs.plant import Plant
+    from higs_cli.ni import certify
+    from higs_cli.plant import Plant
 
     ss = load_plant("noncollocated_chain2").ss
     w = band_of(ss, 500)
@@ -177,7 +177,7 @@ def test_kyp_fit_is_certified_and_fits():
 
 
 def test_kyp_repair_makes_the_lyapunov_inequality_hold():
-    from higs.fit.kyp import repair
+    from higs_cli.fit.kyp import repair
 
     A = np.array([[0.0, 1.0], [-100.0, -0.2]])
     P = np.eye(2)  # A is far from normal: A^T + A is indefinite

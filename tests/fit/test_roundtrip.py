@@ -29,14 +29,14 @@ from roundtrip_helpers import (  # noqa: E402
     relative_misfit,
 )
 
-from higs.errors import InputError  # noqa: E402
-from higs.fit import FitPole, fit_frd  # noqa: E402
+from higs_cli.errors import InputError  # noqa: E402
+from higs_cli.fit import FitPole, fit_frd  # noqa: E402
 
 
 # ------------------------------------------------------------------ 1. round trips
 def test_mems_nearby_model_is_ni_and_near_the_printed_one():
-    from higs.ni import certify
-    from higs.plant import Plant
+    from higs_cli.ni import certify
+    from higs_cli.plant import Plant
 
     ni = F.mems_nearby_ni()
     assert certify(Plant(name="mems_nearby_ni", ss=ni)).verdict == "strictly_ni"

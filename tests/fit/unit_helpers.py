@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from higs.lti import freqresp
-from higs.plant import FrequencyData, StateSpace
+from higs_cli.lti import freqresp
+from higs_cli.plant import FrequencyData, StateSpace
 
 
 def noisy_frd(ss: StateSpace, omega: np.ndarray, noise: float = 0.01, seed: int = 0,

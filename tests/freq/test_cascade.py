@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from higs.freq import element as E
+from higs_cli.freq import element as E
 
 
 def fine_step_half_wave(stages, signal, N, J=128):

@@ -10,14 +10,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from higs.freq import element as E
+from higs_cli.freq import element as E
 from tests.conftest import PLANTS
 
 ROOT = Path(__file__).resolve().parents[2]
 
 
 def higs(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "higs", *args], capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "higs_cli", *args], capture_output=True, text=True,
                           cwd=ROOT, timeout=300)
 
 
@@ -77,8 +77,8 @@ def test_freq_mems_report(tmp_path):
 
 
 def test_freq_frd_only_plant_and_errors(tmp_path):
-    from higs.io.files import load_plant
-    from higs.lti import freqresp
+    from higs_cli.io.files import load_plant
+    from higs_cli.lti import freqresp
 
     ss = load_plant(PLANTS / "mems_2dof.yaml").ss
     f = np.logspace(2, np.log10(25000), 1500)

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from higs.freq import element as E
+from higs_cli.freq import element as E
 
 K_H, OMEGA_H = 0.7, 1234.5
 RATIOS = np.logspace(-2, 3, 26)  # k_h w / omega_h from 0.01 to 1000

@@ -5,12 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from higs.controller import Controller
-from higs.freq import element as E
-from higs.freq import loop as F
-from higs.io.files import load_plant
-from higs.lti import freqresp
-from higs.plant import Plant, StateSpace
+from higs_cli.controller import Controller
+from higs_cli.freq import element as E
+from higs_cli.freq import loop as F
+from higs_cli.io.files import load_plant
+from higs_cli.lti import freqresp
+from higs_cli.plant import Plant, StateSpace
 
 
 def direct_G(ss: StateSpace, w: np.ndarray) -> np.ndarray:
@@ -74,7 +74,7 @@ def test_mems_resonance_peaks_drop_and_match_independent_recomputation(mems_plan
 
 def test_sampled_loop_approaches_continuous_at_high_rate(mems_plant, paper_controller):
     # sampled HIGS + ZOH -> continuous HIGS as T -> 0, at first order in T
-    from higs.plant import Implementation
+    from higs_cli.plant import Implementation
 
     cont = F.frequency_response(mems_plant, paper_controller, points=200).responses[0]
     errs = []
@@ -163,7 +163,7 @@ def test_cascade_controller_uses_cascade_df():
 
 
 def test_tuning_rejects_bad_requests(mems_plant):
-    from higs.errors import InputError
+    from higs_cli.errors import InputError
 
     with pytest.raises(InputError):
         F.tune_omega_frd(mems_plant, [0.5], "multi_higs")

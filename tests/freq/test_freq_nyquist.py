@@ -8,9 +8,9 @@ import json
 import numpy as np
 from typer.testing import CliRunner
 
-from higs.cli.app import app
-from higs.freq.loop import frequency_response
-from higs.io.files import load_controller, load_plant
+from higs_cli.cli.app import app
+from higs_cli.freq.loop import frequency_response
+from higs_cli.io.files import load_controller, load_plant
 
 FS = 100.0  # Hz: Nyquist at 50 Hz
 WN = 2 * np.pi * 200.0

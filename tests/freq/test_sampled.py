@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from higs.freq import element as E
+from higs_cli.freq import element as E
 
 
 def brute_force_df(k, wh, w, fs, periods=400, skip=3):

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from higs.errors import ArgumentError
-from higs.io import budget
+from higs_cli.errors import ArgumentError
+from higs_cli.io import budget
 
 
 def test_measured_bytes_per_sample_match_what_the_run_allocates():
@@ -33,7 +33,7 @@ def test_request_past_the_bound_is_refused_before_the_full_run():
 
 
 def test_sampled_df_cost_is_bounded_before_running():
-    from higs.freq.element import sampled_df
+    from higs_cli.freq.element import sampled_df
 
     with pytest.raises(ArgumentError, match="kernel steps"):
         sampled_df(1.0, 100.0, [2 * np.pi * 10.0], 1e12)

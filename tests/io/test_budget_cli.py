@@ -14,10 +14,10 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from higs.data import configs_dir, plants_dir
-from higs.design import budget as design_budget
-from higs.errors import ArgumentError
-from higs.io import budget
+from higs_cli.data import configs_dir, plants_dir
+from higs_cli.design import budget as design_budget
+from higs_cli.errors import ArgumentError
+from higs_cli.io import budget
 from tests.conftest import MEMS_FILE  # noqa: E402  (the installed package's bundled plant)
 
 CTRL = configs_dir() / "mems_2dof_paper.yaml"
@@ -26,7 +26,7 @@ MEMS_STATES, MEMS_IO = 4, 2
 
 
 def higs(*args, cwd):
-    return subprocess.run([sys.executable, "-m", "higs", *args], capture_output=True, text=True, cwd=cwd, timeout=600)
+    return subprocess.run([sys.executable, "-m", "higs_cli", *args], capture_output=True, text=True, cwd=cwd, timeout=600)
 
 
 def refused(r, option: str) -> str:
@@ -151,9 +151,9 @@ def test_floor3_never_rounds_up(x):
 
 def test_runs_bound_holds_for_a_real_sweep():
     """Second method: the runs a real design made never exceed the bound counted beforehand."""
-    from higs.design import design
-    from higs.design.options import DesignOptions
-    from higs.io.files import load_plant
+    from higs_cli.design import design
+    from higs_cli.design.options import DesignOptions
+    from higs_cli.io.files import load_plant
 
     plant = load_plant(plants_dir() / "undamped_oscillator.yaml")
     opts = DesignOptions(grid_points=4, refine_rounds=1)
@@ -165,8 +165,8 @@ def test_runs_bound_holds_for_a_real_sweep():
 
 
 def test_design_largest_accepted_duration_is_accepted_and_just_past_refused(mems_plant):
-    from higs.design.core import resolve_scenario, sweep_implementation
-    from higs.design.options import DesignOptions
+    from higs_cli.design.core import resolve_scenario, sweep_implementation
+    from higs_cli.design.options import DesignOptions
 
     opts = DesignOptions(adapt_scenario=False)
     sc, _ = resolve_scenario(mems_plant, opts)

@@ -12,7 +12,7 @@ from tests.conftest import MEMS_FILE
 
 
 def higs(*args, cwd=None) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "higs", *map(str, args)], capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "higs_cli", *map(str, args)], capture_output=True, text=True,
                           cwd=cwd, timeout=300)
 
 

@@ -7,7 +7,7 @@ import tracemalloc
 
 import numpy as np
 
-from higs.io.scenario_files import read_input_csv
+from higs_cli.io.scenario_files import read_input_csv
 
 N = 30000  # more than three of the reader's 8192-row chunks
 

@@ -10,7 +10,7 @@ import sys
 from hypothesis import given
 from hypothesis import strategies as st
 
-from higs.io.names import csv_line, escape_figure_text, slug, terminal_text, unique_slugs
+from higs_cli.io.names import csv_line, escape_figure_text, slug, terminal_text, unique_slugs
 from tests.conftest import MEMS_FILE  # noqa: E402  (the installed package's bundled plant)
 
 MEMS = MEMS_FILE
@@ -65,7 +65,7 @@ def test_freq_report_with_hostile_output_names_writes_only_inside(tmp_path):
     (tmp_path / "lib").mkdir()
     plant = tmp_path / "lib" / "p.yaml"
     plant.write_text(text)
-    r = subprocess.run([sys.executable, "-m", "higs", "freq", str(plant), "--controller", str(PAPER),
+    r = subprocess.run([sys.executable, "-m", "higs_cli", "freq", str(plant), "--controller", str(PAPER),
                         "--report", str(tmp_path / "lib" / "rep")], capture_output=True, text=True, timeout=300)
     assert r.returncode in (0, 1) and "Traceback" not in r.stderr, r.stderr
     inside = {p.relative_to(tmp_path) for p in tmp_path.rglob("*")}

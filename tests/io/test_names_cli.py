@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from higs.cli.app import app
+from higs_cli.cli.app import app
 
 HOSTILE = "[bold red]x[/]\x1b[31m\x1b]0;T\x07\r\n\x00:smile:[link=http://e]L[/link]*/z"
 # the name as a log shows it: each control character as Python's repr escape, everything else as typed

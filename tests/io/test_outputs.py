@@ -9,16 +9,16 @@ import sys
 
 import pytest
 
-from higs.errors import InputError
-from higs.io.atomic import write_bytes, write_text
-from higs.io.safe_paths import check_output, report_folder
+from higs_cli.errors import InputError
+from higs_cli.io.atomic import write_bytes, write_text
+from higs_cli.io.safe_paths import check_output, report_folder
 from tests.conftest import MEMS_FILE  # noqa: E402  (the installed package's bundled plant)
 
 MEMS = MEMS_FILE
 
 
 def higs(*args, cwd):
-    return subprocess.run([sys.executable, "-m", "higs", *args], capture_output=True, text=True, cwd=cwd, timeout=300)
+    return subprocess.run([sys.executable, "-m", "higs_cli", *args], capture_output=True, text=True, cwd=cwd, timeout=300)
 
 
 def test_full_disk_is_one_input_error():

@@ -8,8 +8,8 @@ import warnings
 import numpy as np
 import pytest
 
-from higs.errors import InputError
-from higs.io.files import load_plant
+from higs_cli.errors import InputError
+from higs_cli.io.files import load_plant
 
 FRD_PLANT = "name: p\nfrd: {file: data.%s}\n"
 
@@ -64,7 +64,7 @@ def test_header_only_frd_csv_is_one_error_and_no_warning(tmp_path):
 
 
 def test_npz_inflated_size_is_checked_before_arrays_are_built(tmp_path, monkeypatch):
-    import higs.io.frd_files as frd_files
+    import higs_cli.io.frd_files as frd_files
 
     np.savez_compressed(tmp_path / "data.npz", frequency=np.array([1.0, 2.0]),
                         response=np.zeros((50_000, 1, 1), complex))
@@ -81,7 +81,7 @@ def test_npz_inflated_size_is_checked_before_arrays_are_built(tmp_path, monkeypa
 
 
 def test_input_csv_reader_stops_at_the_row_limit(tmp_path, monkeypatch):
-    import higs.io.scenario_files as sf
+    import higs_cli.io.scenario_files as sf
 
     p = tmp_path / "w.csv"
     p.write_text("t,w1\n" + "".join(f"{i * 1e-3},0\n" for i in range(1000)))

@@ -19,11 +19,11 @@ import yaml
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from higs.errors import InputError
-from higs.io.files import load_plant
-from higs.io.yaml_fast import fast_load
-from higs.io.yaml_fields import _Loader, as_matrix, read_yaml
-from higs.io.yaml_rows import NumberRow
+from higs_cli.errors import InputError
+from higs_cli.io.files import load_plant
+from higs_cli.io.yaml_fast import fast_load
+from higs_cli.io.yaml_fields import _Loader, as_matrix, read_yaml
+from higs_cli.io.yaml_rows import NumberRow
 from tests.conftest import PLANTS
 
 
@@ -211,7 +211,7 @@ def test_a_row_inside_a_block_scalar_is_left_as_text_and_the_others_stay_fast(tm
 
 
 def test_fast_path_is_taken_for_written_plants_and_matrices_are_identical(tmp_path):
-    from higs.lti.models import random_collocated_modal
+    from higs_cli.lti.models import random_collocated_modal
 
     ss = random_collocated_modal(np.random.default_rng(3), 6, 2)
     data = {"name": "p", "state_space": {k: [[float(v) for v in r] for r in M]
@@ -230,7 +230,7 @@ def test_fast_path_is_taken_for_written_plants_and_matrices_are_identical(tmp_pa
 
 
 def test_rows_analysed_in_small_chunks_give_the_same_result(tmp_path, monkeypatch):
-    import higs.io.yaml_rows as rows_mod
+    import higs_cli.io.yaml_rows as rows_mod
 
     rng = np.random.default_rng(5)
     toks = _tokens_of(rng.normal(size=(9, 7)), "repr")

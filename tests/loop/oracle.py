@@ -1,4 +1,4 @@
-"""Independent oracles for the HIGS loop certificate (tests only, no import of ``higs.loop``).
+"""Independent oracles for the HIGS loop certificate (tests only, no import of ``higs_cli.loop``).
 
 - :func:`siso_popov_check`: does some q >= 0 give Re G(jw) + q w Im G(jw) < 1/k for every w in
   [0, inf], including both ends?  A one-variable LP solved by brute force: every frequency gives a

@@ -12,15 +12,15 @@ import dataclasses
 import numpy as np
 import pytest
 
-from higs.controller import Controller
-from higs.errors import InputError
-from higs.io.files import load_plant
-from higs.loop import certify_loop
-from higs.loop.continuous import certify_continuous, multipliers_spr
-from higs.loop.multipliers import _search_mimo
-from higs.loop.problem import loop_data
-from higs.loop.spr import decide
-from higs.plant import FrequencyData, Plant, StateSpace
+from higs_cli.controller import Controller
+from higs_cli.errors import InputError
+from higs_cli.io.files import load_plant
+from higs_cli.loop import certify_loop
+from higs_cli.loop.continuous import certify_continuous, multipliers_spr
+from higs_cli.loop.multipliers import _search_mimo
+from higs_cli.loop.problem import loop_data
+from higs_cli.loop.spr import decide
+from higs_cli.plant import FrequencyData, Plant, StateSpace
 from tests.loop.oracle import he_z_min_eig
 
 
@@ -105,7 +105,7 @@ def test_mems_paper_controller_certified_continuous(mems_plant, paper_controller
 
 @pytest.mark.parametrize("delay", [0, 1, 2])
 def test_mems_paper_controller_certified_sampled(mems_plant, paper_controller, delay):
-    from higs.plant import Implementation
+    from higs_cli.plant import Implementation
 
     res = certify_loop(mems_plant, paper_controller, engine="discrete",
                        implementation=Implementation(delay_samples=delay), gain_range=False)
@@ -179,7 +179,7 @@ def test_bad_inputs_one_line_reasons(mems_plant, paper_controller):
 
 
 def test_frd_only_is_at_most_certified_on_measured_band():
-    from higs.lti import freqresp
+    from higs_cli.lti import freqresp
 
     ss = _siso()
     w = np.logspace(-1, 1, 300)

@@ -7,7 +7,7 @@ import json
 import pytest
 from typer.testing import CliRunner
 
-from higs.cli.app import app
+from higs_cli.cli.app import app
 
 LOOP_KEYS = {"verdict", "engine", "multipliers", "spr_margin", "spr_margin_at_rad_s", "certified_gain_scale",
              "checks", "P_min_eig", "decrease_max_eig"}

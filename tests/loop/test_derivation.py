@@ -1,6 +1,6 @@
 """Exact checks of the derivation behind the HIGS loop certificate (docs/loop_certificate_proof.md).
 
-Independent of ``higs.loop``: sympy identities for the continuous loop (W' in both HIGS modes, the
+Independent of ``higs_cli.loop``: sympy identities for the continuous loop (W' in both HIGS modes, the
 KYP frequency form, the w = inf term, the SISO reduction, why positivity follows from the decrease
 LMI) and for the sampled loop (the discrete dissipation of integrate-then-project in every clip case,
 exact rational brute force, float brute force, the quadratic forms of the sampled S-procedure checked
@@ -375,7 +375,7 @@ def test_sampled_runs_satisfy_the_constraint_set(d, limited):
     device runs."""
     from scipy.linalg import expm
 
-    from higs.sim import kernels
+    from higs_cli.sim import kernels
 
     rng = np.random.default_rng(20 + d)
     n, m, Ts = 4, 2, 1e-2
@@ -429,7 +429,7 @@ def test_sampled_certificate_holds_along_kernel_runs():
     cp = pytest.importorskip("cvxpy")
     from scipy.linalg import expm
 
-    from higs.sim import kernels
+    from higs_cli.sim import kernels
 
     A = np.array([[0.0, 1.0], [-1.0, -0.02]])
     B = np.array([[0.0], [1.0]])

@@ -11,12 +11,12 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from higs.controller import Controller
-from higs.loop import certify_loop
-from higs.loop.runs import check_run
-from higs.lti.models import modal_plant, random_collocated_modal
-from higs.plant import Implementation, Plant
-from higs.sim.scenarios import Scenario
+from higs_cli.controller import Controller
+from higs_cli.loop import certify_loop
+from higs_cli.loop.runs import check_run
+from higs_cli.lti.models import modal_plant, random_collocated_modal
+from higs_cli.plant import Implementation, Plant
+from higs_cli.sim.scenarios import Scenario
 
 
 def _plant(seed: int, collocated: bool) -> Plant:
@@ -36,8 +36,8 @@ def _plant(seed: int, collocated: bool) -> Plant:
 @given(seed=st.integers(0, 10_000), collocated=st.booleans(), engine=st.sampled_from(["discrete", "continuous"]),
        log_w=st.floats(-2, 2), frac=st.floats(0.2, 0.9))
 def test_certificate_W_never_increases_along_runs(seed, collocated, engine, log_w, frac):
-    from higs.sim.continuous import simulate_continuous
-    from higs.sim.discrete import simulate_discrete
+    from higs_cli.sim.continuous import simulate_continuous
+    from higs_cli.sim.discrete import simulate_discrete
 
     plant = _plant(seed, collocated)
     ss = plant.ss

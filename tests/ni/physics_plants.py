@@ -1,6 +1,6 @@
 """Plant builders, realization transforms and independent oracles for the issue-9 acceptance tests.
 
-Nothing here calls :mod:`higs.ni`: the truth of every plant comes from its construction (modal
+Nothing here calls :mod:`higs_cli.ni`: the truth of every plant comes from its construction (modal
 sums, residues and Jordan structure chosen by hand), closed forms, and 50-digit mpmath evaluation
 of lambda_min(j(G(jw) - G(jw)^*)) from the stored floats.
 """
@@ -12,7 +12,7 @@ from dataclasses import replace
 import mpmath as mp
 import numpy as np
 
-from higs.plant import Plant, Precision, StateSpace
+from higs_cli.plant import Plant, Precision, StateSpace
 
 NI_OK = ("strictly_ni", "ni")
 
@@ -190,7 +190,7 @@ def rigid_flexible(m_free: float, m2: float, k: float, c: float) -> StateSpace:
     G(s) = (m2 s^2 + c s + k) / (s^2 (m_free m2 s^2 + (m_free + m2)(c s + k))): a double pole at the
     origin with lim s^2 G = 1 / (m_free + m2) > 0 and a damped (c > 0) or lossless (c = 0) mode: NI.
     """
-    from higs.lti.models import mass_spring_chain
+    from higs_cli.lti.models import mass_spring_chain
 
     return mass_spring_chain([m_free, m2], [0.0, k], [0.0, c], [0], grounded=False)
 
@@ -198,7 +198,7 @@ def rigid_flexible(m_free: float, m2: float, k: float, c: float) -> StateSpace:
 def rigid_modal(r0: np.ndarray, omega, zeta, phi: np.ndarray) -> StateSpace:
     """R0 / s^2 (R0 = F F^T given by factors in ``r0``: columns are rigid-body shape vectors,
     or explicit (phi_in, phi_out) pairs) + a collocated modal part. State per mode (q, dq)."""
-    from higs.lti.models import modal_plant
+    from higs_cli.lti.models import modal_plant
 
     fin, fout = r0 if isinstance(r0, tuple) else (r0, r0)
     k = fin.shape[1]

@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq, minimize_scalar
 
-from higs.lti.models import modal_plant, random_collocated_modal
-from higs.ni import certify
-from higs.plant import FrequencyData, Plant, Precision, StateSpace
+from higs_cli.lti.models import modal_plant, random_collocated_modal
+from higs_cli.ni import certify
+from higs_cli.plant import FrequencyData, Plant, Precision, StateSpace
 from tests.conftest import PLANTS
 
 NI_OK = ("strictly_ni", "ni")
@@ -479,7 +479,7 @@ def test_spillover_band_extends_to_infinity():
     coefficient of -2 Im G is 2 sum_i c_i zeta_i w_i < 0 here, and lambda_min at 50 digits stays
     negative up to 1e7 rad/s."""
 
-    from higs.io.files import load_plant
+    from higs_cli.io.files import load_plant
 
     plant = load_plant(PLANTS / "spillover_hf.yaml")
     ss = plant.ss

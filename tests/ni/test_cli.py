@@ -11,7 +11,7 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 def run(*args, cwd=ROOT):
-    return subprocess.run([sys.executable, "-m", "higs", "certify", *args], cwd=cwd,
+    return subprocess.run([sys.executable, "-m", "higs_cli", "certify", *args], cwd=cwd,
                           capture_output=True, text=True, timeout=120)
 
 

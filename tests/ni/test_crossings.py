@@ -6,10 +6,10 @@ import mpmath as mp
 import numpy as np
 import pytest
 
-from higs.lti import freqresp
-from higs.lti.models import modal_plant
-from higs.ni import certify
-from higs.plant import Plant
+from higs_cli.lti import freqresp
+from higs_cli.lti.models import modal_plant
+from higs_cli.ni import certify
+from higs_cli.plant import Plant
 
 
 def _closed_form_crossings(k1, z1, w1, k2, z2, w2):

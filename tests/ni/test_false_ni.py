@@ -1,7 +1,7 @@
 """Issue 9: plants that are NOT negative imaginary but that certify once called NI.
 
 Each plant is built so that its truth is known from the construction and is shown here without
-``higs.ni``: residue matrices and Jordan structure read off the modal realization and evaluated
+``higs_cli.ni``: residue matrices and Jordan structure read off the modal realization and evaluated
 in 50-digit arithmetic, closed forms, and lambda_min(j(G - G^*)) at 50 digits. Each must get
 ``not_ni`` or ``undecided`` (with a failed check or a stated reason), never ``ni``/``strictly_ni``.
 """
@@ -15,9 +15,9 @@ import mpmath as mp
 import numpy as np
 import pytest
 
-from higs.errors import InputError
-from higs.lti.models import modal_plant
-from higs.ni import certify
+from higs_cli.errors import InputError
+from higs_cli.lti.models import modal_plant
+from higs_cli.ni import certify
 from tests.ni.physics_plants import (
     NI_OK,
     SS,
@@ -243,7 +243,7 @@ def _frd_yaml(tmp_path, header: str, unit_line: str, omega):
 
 @pytest.mark.parametrize("unit_line", ["", "  frequency_unit: Hz\n", "  frequency_unit: rad/s\n"])
 def test_frd_header_in_rad_s_is_not_read_as_hz(tmp_path, unit_line):
-    from higs.io.files import load_plant
+    from higs_cli.io.files import load_plant
 
     omega = np.logspace(0, 2, 50)
     f = _frd_yaml(tmp_path, "frequency_rad_s", unit_line, omega)
@@ -256,7 +256,7 @@ def test_frd_header_in_rad_s_is_not_read_as_hz(tmp_path, unit_line):
 
 
 def test_frd_header_in_hz_is_not_read_as_rad_s(tmp_path):
-    from higs.io.files import load_plant
+    from higs_cli.io.files import load_plant
 
     f_hz = np.logspace(0, 2, 50)
     f = _frd_yaml(tmp_path, "frequency_hz", "  frequency_unit: rad/s\n", f_hz)
@@ -273,7 +273,7 @@ def test_design_on_a_lossless_oscillator_does_not_crash(tmp_path, w2):
     """1/(s^2 + w0^2) is NI (textbook); design must answer (exit 0 or 1), never a traceback or exit 2."""
     f = tmp_path / "osc.yaml"
     f.write_text(f"name: osc\nstate_space:\n  A: [[0.0, 1.0], [-{w2}, 0.0]]\n  B: [[0.0], [1.0]]\n  C: [[1.0, 0.0]]\n")
-    p = subprocess.run([sys.executable, "-m", "higs", "design", str(f), "-q"], cwd=tmp_path,
+    p = subprocess.run([sys.executable, "-m", "higs_cli", "design", str(f), "-q"], cwd=tmp_path,
                        capture_output=True, text=True, timeout=600)
     assert "Traceback" not in p.stderr and p.returncode in (0, 1), p.stderr[-2000:]
 
@@ -283,7 +283,7 @@ def test_design_on_an_ni_plant_with_symmetric_D_is_not_bad_input(tmp_path):
     f = tmp_path / "d.yaml"
     f.write_text("name: with_d\nstate_space:\n  A: [[0.0, 1.0], [-100.0, -2.0]]\n  B: [[0.0], [1.0]]\n"
                  "  C: [[1.0, 0.0]]\n  D: [[0.01]]\n")
-    p = subprocess.run([sys.executable, "-m", "higs", "design", str(f), "-q"], cwd=tmp_path,
+    p = subprocess.run([sys.executable, "-m", "higs_cli", "design", str(f), "-q"], cwd=tmp_path,
                        capture_output=True, text=True, timeout=600)
     assert "Traceback" not in p.stderr and p.returncode in (0, 1), p.stderr[-2000:]
 
@@ -299,8 +299,8 @@ def test_precision_auto_box_containing_an_ni_plant_is_not_not_ni(tmp_path):
     are not NI (M^-1 K rounded is no longer M^-1 times a symmetric matrix), while the exact plant
     lies inside the half-unit box by construction. The search may fail to find it; then the answer
     is undecided, not not_ni."""
-    from higs.io.files import load_plant
-    from higs.lti.models import mass_spring_chain
+    from higs_cli.io.files import load_plant
+    from higs_cli.lti.models import mass_spring_chain
 
     exact = mass_spring_chain([1.0, 3.0, 0.7], [1000.0, 700.0, 300.0], [0.3, 0.2, 0.1], [0, 2])
     rows = lambda M, dec: "\n".join("    - [" + ", ".join(_printed(x, dec) for x in row) + "]" for row in M)

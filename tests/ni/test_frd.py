@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from higs.lti import freqresp
-from higs.lti.models import modal_plant
-from higs.ni import certify
-from higs.plant import FrequencyData, Plant
+from higs_cli.lti import freqresp
+from higs_cli.lti.models import modal_plant
+from higs_cli.ni import certify
+from higs_cli.plant import FrequencyData, Plant
 
 
 def _model():

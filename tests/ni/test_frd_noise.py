@@ -17,13 +17,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as hs
 
-from higs.io.files import load_plant
-from higs.lti import freqresp
-from higs.lti.models import modal_plant
-from higs.ni import certify
-from higs.ni.frd import frd_lambda
-from higs.ni.frd_noise import KAPPA, scatter_level
-from higs.plant import FrequencyData, Plant
+from higs_cli.io.files import load_plant
+from higs_cli.lti import freqresp
+from higs_cli.lti.models import modal_plant
+from higs_cli.ni import certify
+from higs_cli.ni.frd import frd_lambda
+from higs_cli.ni.frd_noise import KAPPA, scatter_level
+from higs_cli.plant import FrequencyData, Plant
 
 DATA_CHECK = "data agree with an NI model within their scatter"
 PHI = np.array([[1.0, 0.4], [0.3, 1.0]])
@@ -122,13 +122,13 @@ def test_frd_only_says_no_noise_level_is_known():
 
 
 def _library(name: str) -> Path:
-    import higs
+    import higs_cli
 
-    return Path(higs.__file__).parent / "data" / "plants" / f"{name}.yaml"
+    return Path(higs_cli.__file__).parent / "data" / "plants" / f"{name}.yaml"
 
 
 def _higs(*args, cwd):
-    return subprocess.run([sys.executable, "-m", "higs", *map(str, args)], cwd=cwd, capture_output=True,
+    return subprocess.run([sys.executable, "-m", "higs_cli", *map(str, args)], cwd=cwd, capture_output=True,
                           text=True, timeout=600)
 
 

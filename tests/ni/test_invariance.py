@@ -22,10 +22,10 @@ import pytest
 from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
 
-from higs.data import plants_dir
-from higs.io.files import load_plant
-from higs.lti.models import mass_spring_chain, modal_plant
-from higs.ni import certify
+from higs_cli.data import plants_dir
+from higs_cli.io.files import load_plant
+from higs_cli.lti.models import mass_spring_chain, modal_plant
+from higs_cli.ni import certify
 from tests.ni.physics_plants import (
     TIME,
     P,
@@ -129,7 +129,7 @@ def test_library_channel_permutation(path):
     perm = np.roll(np.arange(m), 1)  # [1, 0] or a 4-cycle
     pr = plant.precision
     if pr is not None:
-        from higs.plant import Precision
+        from higs_cli.plant import Precision
 
         pr = Precision(pr.dA, pr.dB[:, perm], pr.dC[perm, :], pr.dD[np.ix_(perm, perm)], pr.mode)
     r1 = certify(transformed_plant(plant, permute(plant.ss, perm), "perm", pr))
@@ -286,7 +286,7 @@ def _cli_json(name: str, tmp_path, env_extra: dict) -> dict:
     out = tmp_path / f"{name}_{'_'.join(env_extra.values()) or 'default'}.json"
     env = {k: v for k, v in os.environ.items() if not k.startswith("OPENBLAS_")}
     env.update(env_extra)
-    p = subprocess.run([sys.executable, "-m", "higs", "certify", name, "--json", str(out)], env=env,
+    p = subprocess.run([sys.executable, "-m", "higs_cli", "certify", name, "--json", str(out)], env=env,
                        capture_output=True, text=True, timeout=300)
     assert p.returncode in (0, 1), p.stderr
     return json.loads(out.read_text())

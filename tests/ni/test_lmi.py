@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from higs.lti.models import mass_spring_chain, random_collocated_modal
-from higs.ni import certify
-from higs.plant import Plant
+from higs_cli.lti.models import mass_spring_chain, random_collocated_modal
+from higs_cli.ni import certify
+from higs_cli.plant import Plant
 
 
 def _check_xiong(ss, cert):

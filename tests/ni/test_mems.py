@@ -6,8 +6,8 @@ import dataclasses
 
 import numpy as np
 
-from higs.lti import freqresp
-from higs.ni import certify
+from higs_cli.lti import freqresp
+from higs_cli.ni import certify
 
 
 def test_mems_numbers_match_theory(mems_plant):

@@ -9,10 +9,10 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from higs.errors import InputError
-from higs.lti.models import mass_spring_chain, modal_plant, random_collocated_modal
-from higs.ni import certify
-from higs.plant import Plant, StateSpace
+from higs_cli.errors import InputError
+from higs_cli.lti.models import mass_spring_chain, modal_plant, random_collocated_modal
+from higs_cli.ni import certify
+from higs_cli.plant import Plant, StateSpace
 
 NI_OK = ("strictly_ni", "ni")
 
@@ -93,7 +93,7 @@ def test_wrong_sign_high_frequency_mode_located():
     assert near, r.violation_bands
     assert any("5000" in b.cause for b in near)
     # the band holds the mode: Im G changes sign around it (independent: a direct evaluation at 5000 rad/s)
-    from higs.lti import freqresp
+    from higs_cli.lti import freqresp
 
     assert freqresp(ss, np.array([5000.0]))[0, 0, 0].imag > 0  # j(G - G*) = -2 Im G < 0 there
 

@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg import block_diag
 
-from higs.lti.models import modal_plant, random_collocated_modal
-from higs.ni import certify
-from higs.ni.core import SDP_MAX_STATES
-from higs.plant import Plant, StateSpace
+from higs_cli.lti.models import modal_plant, random_collocated_modal
+from higs_cli.ni import certify
+from higs_cli.ni.core import SDP_MAX_STATES
+from higs_cli.plant import Plant, StateSpace
 
 
 def test_120_states_strictly_ni_with_explicit_certificate():
@@ -60,9 +60,9 @@ def test_explicit_certificate_first_below_the_sdp_size_without_cvxpy():
 
     code = (
         "import sys, numpy as np\n"
-        "from higs.lti.models import random_collocated_modal\n"
-        "from higs.ni import certify\n"
-        "from higs.plant import Plant\n"
+        "from higs_cli.lti.models import random_collocated_modal\n"
+        "from higs_cli.ni import certify\n"
+        "from higs_cli.plant import Plant\n"
         "ss = random_collocated_modal(np.random.default_rng(4), 20, 4)\n"
         "r = certify(Plant(name='m40', ss=ss))\n"
         "w = np.sqrt(-ss.A[1::2, ::2].diagonal())\n"
@@ -78,7 +78,7 @@ def test_explicit_certificate_first_below_the_sdp_size_without_cvxpy():
 def test_sdp_when_no_explicit_certificate_exists():
     # a non-proportionally damped chain: its NI-lemma Y (diag(K^-1, M^-1) in physical coordinates) is not
     # block diagonal in modal coordinates, so the per-mode construction fails and the SDP decides
-    from higs.lti.models import mass_spring_chain
+    from higs_cli.lti.models import mass_spring_chain
 
     ss = mass_spring_chain([1.0, 2.0, 0.5], [100.0, 50.0, 80.0], [0.5, 0.2, 0.3], force_at=[0, 2])
     r = certify(Plant(name="chain", ss=ss))

@@ -12,14 +12,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from higs.lti.models import modal_plant
-from higs.ni import stability
-from higs.ni.bands import DENSE_MAX_STATES, Evaluator
-from higs.ni.checks import HIDDEN_FACTOR, structural_checks
-from higs.ni.hessenberg import hessenberg_solve
-from higs.ni.poles import classify_poles, cluster_projector, schur_cluster
-from higs.ni.scaling import modal_coordinates
-from higs.plant import StateSpace
+from higs_cli.lti.models import modal_plant
+from higs_cli.ni import stability
+from higs_cli.ni.bands import DENSE_MAX_STATES, Evaluator
+from higs_cli.ni.checks import HIDDEN_FACTOR, structural_checks
+from higs_cli.ni.hessenberg import hessenberg_solve
+from higs_cli.ni.poles import classify_poles, cluster_projector, schur_cluster
+from higs_cli.ni.scaling import modal_coordinates
+from higs_cli.plant import StateSpace
 
 _EPS = np.finfo(float).eps
 

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from higs.controller import Controller
-from higs.plant import Implementation, Plant, StateSpace
-from higs.sim import Scenario, simulate, sweep
+from higs_cli.controller import Controller
+from higs_cli.plant import Implementation, Plant, StateSpace
+from higs_cli.sim import Scenario, simulate, sweep
 
 
 def _compare(plant, ctype, k_h, omega_h, sc, imp):

@@ -7,7 +7,7 @@ import json
 import numpy as np
 from typer.testing import CliRunner
 
-from higs.cli.app import app
+from higs_cli.cli.app import app
 
 
 def test_bench_fields(tmp_path):

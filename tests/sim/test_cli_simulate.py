@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from higs.cli.app import app
+from higs_cli.cli.app import app
 from tests.conftest import CONFIGS, PLANTS
 
 ROOT = Path(__file__).resolve().parents[2]

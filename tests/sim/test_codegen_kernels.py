@@ -1,4 +1,4 @@
-"""Generated sweep kernels (higs.sim.codegen_kernels, codegen_blocked) against the loop kernel and
+"""Generated sweep kernels (higs_cli.sim.codegen_kernels, codegen_blocked) against the loop kernel and
 single runs.
 
 Bit-identical where the arithmetic is the same (the generated 4-state 2x2 kernel and the
@@ -12,11 +12,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from higs.controller import Controller
-from higs.plant import Implementation, Plant, StateSpace
-from higs.sim import Scenario, simulate, sweep
-from higs.sim import codegen_kernels as cg
-from higs.sim import kernels_batch as kb
+from higs_cli.controller import Controller
+from higs_cli.plant import Implementation, Plant, StateSpace
+from higs_cli.sim import Scenario, simulate, sweep
+from higs_cli.sim import codegen_kernels as cg
+from higs_cli.sim import kernels_batch as kb
 
 
 def _modal(n_modes, m, seed):
@@ -177,9 +177,9 @@ def test_blocked_kernel_matches_unrolled_kernel_with_row_and_column_tails():
 def test_large_modal_sweep_runs_the_blocked_kernel_and_matches_the_loop_kernel():
     """The bundled 44-state 4x4 plant through ``sweep`` (32-lane chunks cut into 8-lane ones)
     against the loop kernel over the same 32 runs and against a single run."""
-    import higs
+    import higs_cli
 
-    plant = higs.load_plant("large_modal_4x4")
+    plant = higs_cli.load_plant("large_modal_4x4")
     R = 128   # benchmarks/configs/large_modal_4x4_multi.yaml: k_h = 360 (k_h G(0) <= 0.5), 50 kHz
     k_h = np.full((R, 4), 360.0)
     omega_h = np.outer(np.geomspace(0.3, 3, R), np.full(4, 200.0))

@@ -7,12 +7,12 @@ import pytest
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
-from higs.controller import Controller
-from higs.plant import StateSpace
-from higs.sim.continuous import closed_loop_storage, simulate_continuous
-from higs.sim.continuous_storage import dissipation_max_violation, higs_dissipation, storage_max_increase
-from higs.sim.scenarios import Scenario
-from higs.sim.trajectory import MODE_GAIN
+from higs_cli.controller import Controller
+from higs_cli.plant import StateSpace
+from higs_cli.sim.continuous import closed_loop_storage, simulate_continuous
+from higs_cli.sim.continuous_storage import dissipation_max_violation, higs_dissipation, storage_max_increase
+from higs_cli.sim.scenarios import Scenario
+from higs_cli.sim.trajectory import MODE_GAIN
 
 
 def modal(omega, zeta, phi):
@@ -263,7 +263,7 @@ def test_simultaneous_switches_in_two_channels_match_the_siso_loop():
 
 
 def test_runaway_event_count_is_a_clear_negative_result():
-    from higs.errors import NegativeResult
+    from higs_cli.errors import NegativeResult
 
     W = 2 * np.pi * 1000
     with pytest.raises(NegativeResult, match=r"possible Zeno behaviour at t=0\.00[0-9]+ s: more than 20"):

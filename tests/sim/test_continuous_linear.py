@@ -8,12 +8,12 @@ from scipy import signal
 from scipy.linalg import expm
 from scipy.optimize import brentq
 
-from higs.controller import Controller
-from higs.errors import InputError
-from higs.plant import StateSpace
-from higs.sim.continuous import simulate_continuous
-from higs.sim.scenarios import Scenario
-from higs.sim.trajectory import MODE_GAIN, MODE_INTEGRATOR
+from higs_cli.controller import Controller
+from higs_cli.errors import InputError
+from higs_cli.plant import StateSpace
+from higs_cli.sim.continuous import simulate_continuous
+from higs_cli.sim.scenarios import Scenario
+from higs_cli.sim.trajectory import MODE_GAIN, MODE_INTEGRATOR
 
 
 def test_open_loop_pulse_matches_lsim(mems_plant):

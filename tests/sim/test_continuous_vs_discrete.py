@@ -10,12 +10,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from higs.controller import Controller
-from higs.lti import dc_gain
-from higs.plant import Implementation, StateSpace
-from higs.sim import discrete  # noqa: E402
-from higs.sim.continuous import simulate_continuous
-from higs.sim.scenarios import Scenario
+from higs_cli.controller import Controller
+from higs_cli.lti import dc_gain
+from higs_cli.plant import Implementation, StateSpace
+from higs_cli.sim import discrete  # noqa: E402
+from higs_cli.sim.continuous import simulate_continuous
+from higs_cli.sim.scenarios import Scenario
 
 
 def _imp(fs):

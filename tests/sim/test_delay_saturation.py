@@ -15,10 +15,10 @@ import math
 import numpy as np
 import pytest
 
-from higs.controller import Controller
-from higs.plant import Implementation, StateSpace
-from higs.sim.discrete import simulate_discrete
-from higs.sim.scenarios import Scenario
+from higs_cli.controller import Controller
+from higs_cli.plant import Implementation, StateSpace
+from higs_cli.sim.discrete import simulate_discrete
+from higs_cli.sim.scenarios import Scenario
 
 SS = StateSpace(np.array([[-1.0]]), np.array([[1.0]]), np.array([[1.0]]), np.array([[0.0]]))
 T = math.log(2.0)

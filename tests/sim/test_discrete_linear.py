@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from higs.controller import Controller
-from higs.plant import Implementation, StateSpace
-from higs.sim.discrete import simulate_discrete
-from higs.sim.scenarios import Scenario
+from higs_cli.controller import Controller
+from higs_cli.plant import Implementation, StateSpace
+from higs_cli.sim.discrete import simulate_discrete
+from higs_cli.sim.scenarios import Scenario
 
 
 def _dlsim(ss: StateSpace, T: float, w: np.ndarray, x0=None):
@@ -78,7 +78,7 @@ def test_gain_mode_loop_matches_linear_feedback():
 
 
 def test_closed_loop_with_feedthrough_is_rejected():
-    from higs.errors import InputError
+    from higs_cli.errors import InputError
 
     ss = StateSpace(np.array([[-1.0]]), np.array([[1.0]]), np.array([[1.0]]), np.array([[0.5]]))
     with pytest.raises(InputError, match="D = 0") as ei:

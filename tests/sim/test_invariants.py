@@ -7,13 +7,13 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from higs.controller import Controller
-from higs.lti import dc_gain
-from higs.lti.models import random_collocated_modal
-from higs.plant import Implementation, Plant
-from higs.sim import Scenario, simulate
-from higs.sim.discrete import simulate_discrete
-from higs.sim.invariants import check_invariants
+from higs_cli.controller import Controller
+from higs_cli.lti import dc_gain
+from higs_cli.lti.models import random_collocated_modal
+from higs_cli.plant import Implementation, Plant
+from higs_cli.sim import Scenario, simulate
+from higs_cli.sim.discrete import simulate_discrete
+from higs_cli.sim.invariants import check_invariants
 
 
 @settings(max_examples=25, deadline=None)
@@ -42,7 +42,7 @@ def test_sector_and_dissipation_hold_on_random_loops(seed, ports, modes, k_frac,
 
 def _plant_with_certificate():
     """Collocated modal plant q'' + 2 z w q' + w^2 q = phi^T u, y = phi q: Y = blockdiag(1/w^2, 1) per mode."""
-    from higs.lti.models import modal_plant
+    from higs_cli.lti.models import modal_plant
 
     omega = np.array([300.0, 900.0])
     zeta = np.array([0.02, 0.05])

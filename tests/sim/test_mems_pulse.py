@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from higs.errors import InputError
-from higs.plant import Implementation
-from higs.sim import Scenario, simulate
+from higs_cli.errors import InputError
+from higs_cli.plant import Implementation
+from higs_cli.sim import Scenario, simulate
 
 
 @pytest.fixture(scope="module")

@@ -7,10 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from higs.plant import Implementation, StateSpace
-from higs.sim.discrete import simulate_discrete
-from higs.sim.metrics import output_metrics
-from higs.sim.scenarios import Scenario
+from higs_cli.plant import Implementation, StateSpace
+from higs_cli.sim.discrete import simulate_discrete
+from higs_cli.sim.metrics import output_metrics
+from higs_cli.sim.scenarios import Scenario
 
 A_POLE = 40.0
 FS = 10000.0

@@ -10,10 +10,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from higs.controller import Controller
-from higs.plant import Implementation, StateSpace
-from higs.sim.discrete import simulate_discrete
-from higs.sim.scenarios import Scenario
+from higs_cli.controller import Controller
+from higs_cli.plant import Implementation, StateSpace
+from higs_cli.sim.discrete import simulate_discrete
+from higs_cli.sim.scenarios import Scenario
 
 
 def closed_form_df(k_h: float, omega_h: float, w: float) -> complex:

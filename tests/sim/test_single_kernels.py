@@ -1,4 +1,4 @@
-"""Generated single-run kernels (higs.sim.codegen_single) against the hand-written kernels.
+"""Generated single-run kernels (higs_cli.sim.codegen_single) against the hand-written kernels.
 
 The generated kernels repeat the operations of ``kernels.loop_n4m2`` (4-state 2x2 multi-HIGS, no
 delay) and ``kernels.loop_generic`` (everything else) in the same order, so every array they
@@ -12,13 +12,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from higs.controller import Controller
-from higs.io.files import load_controller, load_plant
-from higs.plant import Implementation, StateSpace
-from higs.sim import codegen_single as cs
-from higs.sim import kernels
-from higs.sim.discrete import GENERATED_MIN_WORK, STORE_ALL, loop_arrays, loop_runner, simulate_discrete
-from higs.sim.scenarios import Scenario
+from higs_cli.controller import Controller
+from higs_cli.io.files import load_controller, load_plant
+from higs_cli.plant import Implementation, StateSpace
+from higs_cli.sim import codegen_single as cs
+from higs_cli.sim import kernels
+from higs_cli.sim.discrete import GENERATED_MIN_WORK, STORE_ALL, loop_arrays, loop_runner, simulate_discrete
+from higs_cli.sim.scenarios import Scenario
 
 
 def _bits(a):
@@ -172,7 +172,7 @@ def test_open_loop_feedthrough():
 
 
 def test_unknown_store_name_is_refused():
-    from higs.errors import ArgumentError
+    from higs_cli.errors import ArgumentError
 
     ss, ctrl, sc, imp = CASES["siso_d0"]
     with pytest.raises(ArgumentError, match="store"):

@@ -1,0 +1,3 @@
+from higs_cli.cli.app import main
+
+main()

@@ -1,0 +1,347 @@
+"""`higs design`: K_h from the LMI, omega_h from a simulated sweep, with gatekeeping by certify."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+from higs_cli.cli.commands.common import emit_json, one_line_errors, output_mode, stderr_console, stdout_console
+from higs_cli.io.names import markup_text as esc  # names and texts from files: rich markup and control characters
+
+HELP = """Design a HIGS controller for the plant in PLANT (a plant file or a bundled name).
+
+Runs certify first. ni / strictly_ni: the design carries the stability guarantee of the
+LMI theorem (and the loop certificate is reported as a second guarantee). ni_within_precision: it
+proceeds with a warning (the guarantee holds for the nearby NI plant; the loop certificate covers
+the printed model). not_ni / undecided with a model: designed when the HIGS loop certificate holds
+(K_h as designed, or its largest certified scale), the guarantee naming the loop theorem and the
+engine; refused when no certificate exists, unless --force ("no stability guarantee").
+FRD-only plants: omega_h from the describing-function closed loop on the data, no stability claim
+(--fit designs on a fitted NI model instead).
+
+K_h: largest diagonal gains with K_h^-1 - sym G(0) >= MARGIN I and a DC-gain increase
+1/(1 - lambda_max(K^1/2 G0 K^1/2)) <= X (convex SDP, Clarabel, checked independently after the
+solve). Without --objective/--gain-fraction the gains are equal (max-min direction) and their
+scaling is swept jointly with omega_h. omega_h: simulated sweep (the plant's sample rate and
+delay, the batch kernel) on a log grid around k_h times each channel's first resonance, refined
+around the best point; a warning flags a narrow optimum (+-5 % omega_h or +-10 % k_h).
+
+Exit codes: 0 design written (also for ni_within_precision, a loop-certified design and --force,
+with the label); 1 refused (not_ni/undecided without a loop certificate and without --force),
+infeasible LMI request, G(0) not PSD, or no acceptable sweep point; 2 bad input or usage."""
+
+
+def _floats(text: str, opt: str) -> tuple[float, ...]:
+    from higs_cli.errors import InputError
+
+    try:
+        vals = tuple(float(v) for v in text.replace(" ", "").split(",") if v != "")
+    except ValueError:
+        raise InputError("command line", opt, f"expected comma-separated numbers, got {text!r}") from None
+    if not vals:
+        raise InputError("command line", opt, "expected at least one number")
+    return vals
+
+
+def parse_grid(text: str) -> tuple[tuple[float, ...], ...]:
+    """``LO:HI:N`` (log-spaced, rad/s) or ``v1,v2,...``; channels separated by ``;``."""
+    import numpy as np
+
+    from higs_cli.errors import InputError
+
+    out = []
+    for part in text.split(";"):
+        part = part.strip()
+        if ":" in part:
+            bits = part.split(":")
+            try:
+                lo, hi, n = float(bits[0]), float(bits[1]), int(bits[2])
+                if len(bits) != 3 or not (0 < lo < hi) or not 2 <= n <= 200:
+                    raise ValueError
+            except (ValueError, IndexError):
+                raise InputError("command line", "--grid", f"expected LO:HI:N with 0 < LO < HI, 2 <= N <= 200, got {part!r}") from None
+            out.append(tuple(float(v) for v in np.geomspace(lo, hi, n)))
+        else:
+            out.append(_floats(part, "--grid"))
+    return tuple(out)
+
+
+def register(app: typer.Typer) -> None:
+    @app.command("design", help=HELP)
+    @one_line_errors
+    def design_cmd(
+        plant_file: Path = typer.Argument(..., metavar="PLANT", help="Plant file (YAML).", show_default=False),
+        out: Optional[Path] = typer.Option(None, "-o", "--output", metavar="CTRL",
+                                           help="Write the controller file (loadable by `higs simulate`)."),
+        json_path: Optional[Path] = typer.Option(None, "--json", metavar="PATH",
+                                                 help="Write the full design result as JSON ('-': stdout)."),
+        report: Optional[Path] = typer.Option(None, "--report", metavar="DIR",
+                                              help="Write report.md, report.html, sweep.png, response.png, design.json to DIR."),
+        compare: Optional[Path] = typer.Option(None, "--compare", metavar="CTRL", help="Reference controller file to compare against "
+                                               "[default with --report: configs/<plant name>_*.yaml next to the plant folder, if any]."),
+        no_compare: bool = typer.Option(False, "--no-compare", help="No reference design in the report."),
+        ctrl_type: Optional[str] = typer.Option(None, "--type", metavar="TYPE", help="higs | multi_higs | cascade_higs [default: higs for SISO, multi_higs for MIMO]."),
+        objective: Optional[str] = typer.Option(None, "--objective", metavar="OBJ", help="max-min | max-trace | logdet: fixes K_h (no gain sweep)."),
+        gain_fraction: Optional[float] = typer.Option(None, "--gain-fraction", metavar="F", help="Use this fraction (0, 1] of the largest feasible gains (fixes K_h)."),
+        margin: float = typer.Option(0.0, "--margin", metavar="MARGIN", help="Require K_h^-1 - sym G(0) >= MARGIN I."),
+        max_dc: float = typer.Option(3.0, "--max-dc-gain-increase", metavar="X", help="Bound X > 1 on the DC-gain increase (inf: none)."),
+        min_gain: Optional[float] = typer.Option(None, "--min-gain", metavar="K", help="Lower bound on every loop gain (can make a margin infeasible)."),
+        grid: Optional[str] = typer.Option(None, "--grid", metavar="GRID", help="omega_h grid, rad/s: LO:HI:N (log) or v1,v2,...; ';' between channels."),
+        grid_points: int = typer.Option(13, "--grid-points", metavar="N", help="Points per channel of the default grid."),
+        grid_span: str = typer.Option("0.05,2", "--grid-span", metavar="LOW,HIGH", help="Default grid from LOW to HIGH times k_h x each channel's first resonance."),
+        omega_h: Optional[str] = typer.Option(None, "--omega-h", metavar="W1,W2,...", help="Fix omega_h (comma list, rad/s): no sweep."),
+        scenario: str = typer.Option("pulse", "--scenario", metavar="KIND", help="pulse (input-disturbance pulse train, the paper's experiment) or step."),
+        duration: Optional[float] = typer.Option(None, "--duration", metavar="SECONDS", help="Scenario length, s [default: two pulse periods; step 0.2 s]."),
+        pulse_hz: Optional[float] = typer.Option(None, "--pulse-hz", metavar="HZ", help="Pulse frequency, Hz [default: 10, slower for plants below 1 kHz]."),
+        amplitude: float = typer.Option(0.1, "--amplitude", metavar="A", help="Pulse/step amplitude (plant input units)."),
+        metric: str = typer.Option("settling", "--metric", metavar="METRIC",
+                                   help="settling | overshoot | iae | mix (worst output; mix: weights on open-loop-normalized values)."),
+        weights: str = typer.Option("1,1,1", "--weights", metavar="WS,WO,WI", help="mix weights: settling,overshoot,iae."),
+        max_overshoot: Optional[float] = typer.Option(None, "--max-overshoot", metavar="PCT", help="Reject points whose overshoot exceeds this (%)."),
+        refine: int = typer.Option(3, "--refine", metavar="N", help="Refinement rounds around the best point."),
+        force: bool = typer.Option(False, "--force", help="Design even if certify says not_ni (labeled: no stability guarantee)."),
+        quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar; summary only."),
+        fit: bool = typer.Option(False, "--fit", help="Fit an NI model to the plant's FRD data (as higs fit) and design "
+                                 "on it: the guarantee is for the model; the loop on the data is reported next to it."),
+    ) -> None:
+        import math
+
+        from higs_cli.design import DesignOptions
+        from higs_cli.errors import InputError
+        from higs_cli.io.files import load_controller, load_plant
+        from higs_cli.sim.scenarios import Scenario
+
+        output_mode(json_path, False)
+        from higs_cli.io.safe_paths import check_outputs
+
+        check_outputs([(out, "the controller file"), (json_path, "the JSON file"), (report, "the report folder")],
+                      [plant_file, compare])
+        plant = load_plant(plant_file)
+        ref = load_controller(compare) if compare is not None else None
+        ref_note = ""
+        if ref is None and report is not None and not no_compare:
+            compare, ref = _find_reference(plant_file, plant)
+            if ref is not None:
+                ref_note = f"reference design {compare} found next to the plant folder (--no-compare skips it)"
+        span = _floats(grid_span, "--grid-span")
+        if len(span) != 2:
+            raise InputError("command line", "--grid-span", "expected LOW,HIGH")
+        w = _floats(weights, "--weights")
+        opts = DesignOptions(
+            ctrl_type=ctrl_type, objective=objective, gain_fraction=gain_fraction, margin=margin,
+            max_dc_gain_increase=max_dc, min_gain=min_gain,
+            grid=parse_grid(grid) if grid else None, grid_points=grid_points, grid_span=(span[0], span[1]),
+            omega_h=_floats(omega_h, "--omega-h") if omega_h else None,
+            scenario=Scenario(kind=scenario, amplitude=amplitude, frequency_hz=10.0 if pulse_hz is None else pulse_hz,
+                              duration_s=duration if duration is not None else
+                              (2.0 / (pulse_hz or 10.0) if scenario == "pulse" else 0.2)),
+            adapt_scenario=duration is None and pulse_hz is None,
+            metric=metric, weights=w if len(w) == 3 else (math.nan,) * 3, max_overshoot=max_overshoot,
+            refine_rounds=refine, force=force).validate()
+        err = stderr_console()
+        fit_design = None
+        if fit:
+            from dataclasses import replace as _replace
+
+            from higs_cli.fit.design_fit import design_on_fit
+
+            fit_design = design_on_fit(plant, opts, progress=None if quiet else _bar_progress(err))
+            result = fit_design.design
+            plant = _replace(plant, ss=fit_design.fit.plant.ss)  # simulate, compare and report on the model
+        else:
+            from higs_cli.design import warmup
+
+            # empty numba cache (first run after install): compile the sweep/comparison kernels on the
+            # idle core while certify runs; results do not depend on it
+            compares = report is not None or ref is not None
+            helper = warmup.start_for_design(plant, opts, closed_loop=compares)
+            try:
+                result = _run(plant, opts, quiet, err, before_sweep=lambda: warmup.wait_for(helper, "sweep"))
+                if compares:
+                    warmup.wait(helper)  # the comparison below loads the closed-loop kernel the helper compiled
+            finally:
+                warmup.stop(helper)
+        comparison = None
+        if plant.ss is None and ref is not None:
+            err.print("[yellow]warning:[/] --compare needs a state-space model to simulate; skipped for this FRD-only plant")
+        if result.scenario is not None and (report is not None or ref is not None):
+            from higs_cli.design.compare import compare_designs
+
+            comparison = compare_designs(plant, result.controller, result.scenario, ref,
+                                         reference_name=(ref.name or compare.stem) if ref is not None else "")
+        from higs_cli.design import controller_yaml
+        from higs_cli.io.atomic import write_text
+
+        if out is not None:
+            from higs_cli import __version__
+
+            write_text(out, controller_yaml(result, tool_version=__version__))
+        if json_path is not None:
+            data = result.to_dict()
+            if fit_design is not None:
+                data.update(fit_design.to_dict())
+            if comparison is not None:
+                data["comparison"] = comparison.to_dict()
+            emit_json(json_path, data)
+        if report is not None:
+            from higs_cli.io.safe_paths import report_folder
+            from higs_cli.report.design_report import write_report
+
+            with report_folder(report) as folder:  # a failure leaves no half-written folder
+                write_report(folder, plant, result, opts, comparison)
+        if ref_note:
+            err.print(f"note: {esc(ref_note)}")
+        for msg in result.warnings:
+            err.print(f"[yellow]warning:[/] {esc(msg)}")
+        err.file.flush()
+        _summary(result, comparison, out, report)
+        if fit_design is not None:
+            _fit_summary(fit_design)
+
+    def _run(plant, opts, quiet, err, before_sweep=None):
+        from higs_cli.design import design
+
+        if quiet:
+            return design(plant, opts, before_sweep=before_sweep)
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+        with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                      console=err, transient=True) as bar:
+            tasks: dict[str, int] = {}
+            # certify and the K_h LMI run before the first sweep point: say so instead of a silent wait
+            first = bar.add_task("certify + K_h LMI", total=None)
+
+            def progress(done: int, total: int, label: str) -> None:
+                if first in bar.task_ids:
+                    bar.remove_task(first)
+                if label not in tasks:
+                    tasks[label] = bar.add_task(f"sweep: {label}", total=total)
+                bar.update(tasks[label], completed=done, total=total)
+
+            return design(plant, opts, progress=progress, before_sweep=before_sweep)
+
+
+def _find_reference(plant_file: Path, plant):
+    """A controller file ``configs/<plant name>_*.yaml`` beside the plant's folder, or a bundled one, that fits it."""
+    from higs_cli.data import configs_dir
+    from higs_cli.errors import InputError
+    from higs_cli.io.files import check_controller_fits, load_controller
+
+    cands = []
+    for folder in (Path(plant_file).resolve().parent.parent / "configs", configs_dir()):
+        import glob as _glob  # the name is data: escaped, and a name with a folder part matches nothing
+
+        safe = "/" not in plant.name and "\0" not in plant.name
+        cands += sorted(folder.glob(f"{_glob.escape(plant.name)}_*.yaml")) if folder.is_dir() and safe else []
+    for cand in cands:
+        try:
+            ctrl = load_controller(cand)
+            check_controller_fits(plant, ctrl)
+        except InputError:
+            continue
+        return cand, ctrl
+    return None, None
+
+
+def _fmt(v, unit: str = "", scale: float = 1.0, digits: int = 4) -> str:
+    import math
+
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return "-"
+    return f"{v * scale:.{digits}g}{unit}"
+
+
+def _bar_progress(err):
+    """A progress callback printing one line per sweep stage (no live bar: the fit runs first)."""
+    seen: set[str] = set()
+
+    def progress(done: int, total: int, label: str) -> None:
+        if label not in seen:
+            seen.add(label)
+            err.print(f"[dim]sweep: {label} ({total} runs)[/]")
+
+    return progress
+
+
+def _fit_summary(fd) -> None:
+    from rich.table import Table
+
+    con = stdout_console()
+    t = Table(title="quasi-linear closed loop (describing function): fitted model vs measured data",
+              header_style="bold")
+    for col in ("source", "channel", "OL peak dB", "CL peak dB", "reduction dB"):
+        t.add_column(col, justify="left" if col in ("source", "channel") else "right")
+    for r in fd.peak_rows():
+        t.add_row(esc(r["source"]), esc(r["channel"]), f"{r['open_loop_peak_db']:.2f}", f"{r['closed_loop_peak_db']:.2f}",
+                  f"{r['reduction_db']:.2f}")
+    from higs_cli.cli.tables import print_table
+
+    print_table(con, t)
+    con.print(f"[dim]note: {esc(fd.loop.note)}[/]")
+
+
+def _summary(result, comparison, out, report) -> None:
+    from rich.table import Table
+
+    con = stdout_console()
+    c = result.controller
+    style = {"theorem": "green", "nearby_plant": "yellow", "none": "bold red", "data_only": "bold red",
+             "fitted_model": "yellow"}.get(result.guarantee.split("+")[0], "bold red")
+    con.print(f"[bold]{esc(result.plant)}[/]: {c.type}, certify verdict [bold]{result.certify_verdict}[/]")
+    con.print(f"[{style}]{esc(result.guarantee_text)}[/]")
+    t = Table(show_header=True, header_style="bold")
+    t.add_column("channel")
+    t.add_column("k_h", justify="right")
+    t.add_column("omega_h \\[rad/s]", justify="right")
+    for i, (k, w) in enumerate(zip(c.k_h, c.omega_h)):
+        t.add_row(f"H{i + 1}" if c.type == "cascade_higs" else str(i + 1), f"{k:.6g}", f"{w:.6g}")
+    from higs_cli.cli.tables import print_table
+
+    print_table(con, t)
+    L = result.lmi
+    con.print(f"LMI {L.objective} ({L.solver}: {L.status}); checked margin lambda_min(K^-1 - G0) = {L.margin:.4g}; "
+              f"gain fraction {L.gain_fraction:.3g}; DC-gain increase {result.dc_gain_increase:.3g}x")
+    sw = result.sweep
+    if sw is not None and sw.chosen is not None:
+        ch = sw.chosen_dict()
+        rej = sw.rejected_counts()
+        def score(v):
+            return "-" if v is None else (f"{v * 1e3:.4g} ms" if sw.metric == "settling" else f"{v:.4g}")
+
+
+        rob = "; ".join(f"+-{float(v.get('radius', r)) * 100:g} % {v.get('parameter', 'omega_h')}: worst "
+                        f"{score(v['worst_score'])}" + (f" ({v['rejected']} rejected)" if v.get("rejected") else "")
+                        for r, v in sw.robustness.items())
+        con.print(f"omega_h sweep: {sw.n_runs} runs ({', '.join(f'{n} {r}' for r, n in rej.items()) or 'none rejected'}), "
+                  f"metric {sw.metric}: chosen {score(ch['score'])}" + (f" ({rob})" if rob else ""))
+    if result.small_gain:
+        from higs_cli.design.small_gain import NOTE, describe
+
+        con.print("small-gain check on certify's violation bands (one line per band):")
+        for b in result.small_gain:
+            con.print(f"  [{'green' if b.below_one else 'yellow'}]{esc(describe(b))}[/]", highlight=False, soft_wrap=True)
+        con.print(f"[dim]note: {NOTE}[/]")
+    for n in result.notes:
+        con.print(f"[dim]note: {esc(n)}[/]")
+    if comparison is not None:
+        from higs_cli.cli.tables import print_table
+        from higs_cli.report.numbers import num
+
+        ct = Table(title=f"{comparison.scenario.kind} response (simulate, discrete engine; positive feedback: "
+                         "the HIGS loop trades a higher peak and DC gain for faster settling)", header_style="bold")
+        for col in ("design", "output", "peak", "settling [ms]", "overshoot [%]", "IAE", "DC gain x open loop"):
+            ct.add_column(col.replace("[", "\\["), justify="right" if col not in ("design", "output") else "left",
+                          no_wrap=True, overflow="fold")
+        for r in comparison.rows():
+            st = _fmt(r["settling_time_s"], "", 1e3) + ("" if r.get("settled") in (None, True) else "+")
+            ct.add_row(esc(r["design"]), esc(r["output"]), num(r.get("peak")), st, _fmt(r["overshoot_pct"], "", 1, 3),
+                       _fmt(r["iae"]), "-" if r.get("dc_gain_ratio") is None else f"{num(r['dc_gain_ratio'], 3)}x")
+        print_table(con, ct)
+        if comparison.reference_error:
+            con.print(f"[red]reference design: {esc(comparison.reference_error)}[/]")
+    if out is not None:
+        con.print(f"controller file: {esc(out)}")
+    if report is not None:
+        con.print(f"report: {esc(report)}/report.html, {esc(report)}/report.md")

@@ -1,0 +1,151 @@
+"""`certify_loop`: is the loop of this plant with this HIGS stable, for every omega_h?
+
+Functional core: no printing, no file I/O. Bad input raises :class:`higs_cli.errors.InputError`.
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import numpy as np
+
+from higs_cli.controller import Controller
+from higs_cli.errors import ArgumentError, InputError
+from higs_cli.loop.problem import LoopData, gain_mode_abscissa, loop_data
+from higs_cli.loop.result import THEOREM, LoopCertificate
+from higs_cli.ni.result import Check
+from higs_cli.plant import Implementation, Plant
+
+ENGINES = ("continuous", "discrete")
+SCALE_CAP = 1e6
+
+
+def default_engine(plant: Plant, controller: Controller | None = None) -> str:
+    """``discrete`` when the plant (or controller) names a sample rate, else ``continuous``."""
+    imp = plant.implementation.merged(controller.implementation if controller is not None else None)
+    return "discrete" if imp.sample_rate_hz is not None and plant.ss is not None else "continuous"
+
+
+def _validate(plant: Plant, controller: Controller) -> np.ndarray:
+    if controller.type == "cascade_higs":
+        raise InputError(controller.name or "controller", "controller.type", "the loop certificate covers higs and "
+                         "multi_higs (one HIGS per channel), not cascade_higs")
+    p, m = plant.shape
+    if p != m:
+        raise InputError(plant.source_file or plant.name, "state_space",
+                         f"the loop certificate needs a square plant (got {p} outputs x {m} inputs)")
+    k_h = np.asarray(controller.k_h, float)
+    if k_h.size != m:
+        raise InputError(controller.name or "controller", "controller.k_h",
+                         f"expected {m} gains (one per plant channel), got {k_h.size}")
+    if not np.all(k_h > 0):
+        raise InputError(controller.name or "controller", "controller.k_h", "expected positive gains")
+    return k_h
+
+
+def gain_mode_limit(data: LoopData, k_h: np.ndarray) -> float:
+    """sup of c such that A + s B K C is Hurwitz for every s in [0, c] (inf if it stays Hurwitz up to the cap)."""
+    if not data.hurwitz:
+        return 0.0
+    hi = 1.0
+    while gain_mode_abscissa(data, hi * k_h) < 0:
+        hi *= 2.0
+        if hi > SCALE_CAP:
+            return float("inf")
+    lo = 0.0
+    for _ in range(50):
+        mid = 0.5 * (lo + hi)
+        if gain_mode_abscissa(data, mid * k_h) < 0:
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+def largest_scale(test: Callable[[float], bool], cap: float, rel: float) -> float:
+    """Bisection for the largest c in (0, cap) with test(c) true (0 when none was found)."""
+    if test(1.0):
+        lo, hi = 1.0, None
+        while hi is None:
+            c = min(2.0 * lo, cap)
+            if c <= lo * (1 + rel):
+                return lo
+            if test(c):
+                lo = c
+            else:
+                hi = c
+    else:
+        lo, hi = 0.0, min(1.0, cap)
+    for _ in range(60):
+        if hi - lo <= rel * hi:
+            break
+        mid = 0.5 * (lo + hi)
+        if test(mid):
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+def certify_loop(plant: Plant, controller: Controller, *, engine: str | None = None,
+                 implementation: Implementation | None = None, gain_range: bool = True) -> LoopCertificate:
+    """Certify the closed loop of ``plant`` with the HIGS ``controller`` (every omega_h at once).
+
+    Parameters
+    ----------
+    plant, controller
+        A square plant with a strictly proper model (or FRD data only), and a ``higs`` or
+        ``multi_higs`` controller whose ``k_h`` has one gain per channel.
+    engine : {"continuous", "discrete"}, optional
+        The loop to certify: the continuous HIGS loop, or the sampled loop the device runs (exact
+        ZOH, ``delay_samples``, integrate-then-project). Default: :func:`default_engine`.
+    implementation
+        Overrides the plant's and controller's implementation block (sample rate, delay, limit).
+    gain_range
+        Also compute the largest certified scale c of K_h (bisection).
+
+    Returns
+    -------
+    LoopCertificate
+        ``verdict`` is ``certified``, ``not_certified`` or, for FRD-only plants,
+        ``certified_on_measured_band`` (never ``certified``).
+    """
+    k_h = _validate(plant, controller)
+    if engine is not None and engine not in ENGINES:
+        raise ArgumentError("engine", f"expected one of {', '.join(ENGINES)}, got {engine!r}")
+    if plant.ss is None:
+        if engine == "discrete":
+            raise InputError(plant.source_file or plant.name, "state_space", "the sampled-loop certificate needs "
+                             "a state-space model (the plant has FRD data only)")
+        return _frd_certificate(plant, k_h)
+    data = loop_data(plant.ss, plant.source_file or plant.name)
+    engine = engine or default_engine(plant, controller)
+    if engine == "continuous":
+        from higs_cli.loop.certify_continuous import continuous_certificate
+
+        return continuous_certificate(plant, data, k_h, gain_range)
+    imp = plant.implementation.merged(controller.implementation).merged(implementation)
+    if imp.sample_rate_hz is None or not imp.sample_rate_hz > 0:
+        raise InputError(plant.source_file or plant.name, "implementation.sample_rate_hz",
+                         "the sampled-loop certificate needs a sample rate (a positive number, Hz)")
+    from higs_cli.loop.certify_discrete import discrete_certificate
+
+    return discrete_certificate(plant, data, k_h, imp, gain_range)
+
+
+def _frd_certificate(plant: Plant, k_h: np.ndarray) -> LoopCertificate:
+    from higs_cli.loop.frd import frd_multipliers
+
+    assert plant.frd is not None
+    tau, nu, t, lam, at = frd_multipliers(plant.frd, k_h)
+    ok = t > 0 and lam > 0
+    w = plant.frd.omega_rad_s
+    checks = (Check("He Z(jw) > 0 at the measured points", bool(ok), lam,
+                    f"{w.size} points, {w[0]:.4g}..{w[-1]:.4g} rad/s; smallest at {at:.6g} rad/s"),)
+    verdict = "certified_on_measured_band" if ok else "not_certified"
+    reason = ("measured data show He Z > 0 only at their points inside their band; outside it and between "
+              "points nothing is known, and no Lyapunov matrix can be built without a model") if ok else \
+        "He Z(jw) is not positive at every measured point for any diagonal multipliers"
+    return LoopCertificate(plant.name, verdict, "continuous", tuple(map(float, k_h)), tuple(map(float, tau)),
+                           tuple(map(float, nu)), lam, at, None, None, checks, None, None, reason,
+                           THEOREM["continuous"] + " (frequency test on measured data only)")

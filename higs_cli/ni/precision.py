@@ -1,0 +1,172 @@
+"""Is a violation explained by the printing precision? Search an NI plant inside the box.
+
+Convex formulation: keep A and C, let B move. With the Xiong form, B' = -A Y C^T is linear in Y,
+so "exists Y > 0 with A Y + Y A^T <= -margin and |B' - B| <= tau dB entrywise" is an SDP in
+(Y, tau); minimizing tau gives the smallest box (in precision units) that holds an NI plant of
+this kind. The dual form does the same for C (C'^T = -P A^-1 B, P = Y^-1, linear in P). A strict
+margin makes the found plant strictly NI, so it is robust to round-off. The plant found is then
+rebuilt exactly (B' := -A Y C^T) and re-certified from scratch by the caller: full frequency test
+and LMI. A skew D is replaced by its nearest symmetric matrix when that is inside the box (D enters
+the NI conditions only through D = D^T). Perturbing A as well would be a bilinear problem; it is
+not tried.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from higs_cli.ni.lmi import _solve, xiong_problem
+from higs_cli.ni.scaling import Coordinates, modal_coordinates
+from higs_cli.plant import Precision, StateSpace
+
+MARGIN = 1e-6  # scaled Lyapunov margin: A Y + Y A^T <= -MARGIN |lambda| (mode-scaled)
+
+
+@dataclass(frozen=True)
+class NearbySearch:
+    ss: StateSpace | None
+    distance: float | None  # max |delta| / precision over the moved entries
+    moved: str  # "B" or "C"
+    detail: str
+
+
+def _search(ss: StateSpace, co: Coordinates, dB: np.ndarray, dC: np.ndarray, iterations: int = 6):
+    """Sequential convex search over (Y, dB, dC); returns (B', C', distance, status, steps).
+
+    Step 0 moves B only (exactly convex). Steps k >= 1 linearize the bilinear term of
+    B + dB + A Y (C_k + dC)^T = 0 around (Y_k, C_k): A Y C_k^T + A Y_k dC^T, minimize the box
+    size tau, and update C. The final plant is rebuilt exactly with B' = -A Y C'^T.
+    """
+    import cvxpy as cp
+
+    Ah, Bh, Ch0 = co.transform(ss.A, ss.B, ss.C)
+    n, m = Bh.shape
+    p = Ch0.shape[0]
+    fb, fc = dB > 0, dC > 0
+    Ck = ss.C.copy()
+    Yk = None
+    best = (None, None, np.inf, "not run", 0)
+    for k in range(iterations + 1):
+        # moves in precision units (u = delta / precision): the problem is then independent of the
+        # units of B and C (a box of 5e-9 next to entries of 1e-3 is as well posed as one of 5e-3)
+        uB = cp.Variable((n, m))
+        uC = cp.Variable((p, n))
+        dBv = cp.multiply(np.where(fb, dB, 0.0), uB)
+        dCv = cp.multiply(np.where(fc, dC, 0.0), uC)
+        tau = cp.Variable()
+        box = [tau >= 0]
+        box += [cp.abs(uB[fb]) <= tau] if np.any(fb) else []
+        box += [uB[~fb] == 0] if not np.all(fb) else []
+        Chk = Ck @ co.T
+        if k == 0:
+            extra = co.Tinv @ dBv
+            box.append(uC == 0)
+        else:
+            off = np.where(fc, (Ck - ss.C) / np.where(fc, dC, 1.0), 0.0)
+            box += [cp.abs(off[fc] + uC[fc]) <= tau] if np.any(fc) else []
+            box += [uC[~fc] == 0] if not np.all(fc) else []
+            Yhk = co.Tinv @ Yk @ co.Tinv.T
+            extra = co.Tinv @ dBv + Ah @ Yhk @ (dCv @ co.T).T
+        prob, Yget, y = xiong_problem(Ah, Bh, Chk, co.magnitudes, co.blocks, B_free=extra, box=box, margin=MARGIN)
+        t = [v for v in prob.variables() if v.shape == () and v is not tau][0]
+        prob = cp.Problem(cp.Minimize(tau), prob.constraints + [t >= MARGIN])
+        status = _solve(prob)
+        if y.value is None or uC.value is None:
+            break
+        Y = co.T @ Yget() @ co.T.T
+        Yk = 0.5 * (Y + Y.T)
+        Ck = Ck + dCv.value
+        B_new = -ss.A @ Yk @ Ck.T  # exact NI-lemma equality for (A, B_new, Ck)
+        db = np.max(np.abs(B_new - ss.B)[fb] / dB[fb], initial=0.0)
+        dc = np.max(np.abs(Ck - ss.C)[fc] / dC[fc], initial=0.0)
+        if np.any(np.abs(B_new - ss.B)[~fb] > 0) or np.any(np.abs(Ck - ss.C)[~fc] > 0):
+            break
+        dist = float(max(db, dc))
+        if dist < best[2] - 1e-6:
+            best = (B_new, Ck.copy(), dist, status, k)
+        elif k > 0:
+            break
+    return best
+
+
+def symmetric_D(D: np.ndarray, dD: np.ndarray) -> tuple[np.ndarray, float]:
+    """The symmetric D' nearest to D in the weighted max-norm max |D' - D| / dD, and that distance.
+
+    NI needs D = D^T and D enters j(G - G^*) only through its skew part, so symmetrizing is the
+    whole move of D. Each pair meets at t = (D_ij dD_ji + D_ji dD_ij) / (dD_ij + dD_ji), at
+    distance |D_ij - D_ji| / (dD_ij + dD_ji); a skew pair with no precision cannot move (inf).
+    """
+    Dn = D.astype(float).copy()
+    dist = 0.0
+    p = D.shape[0]
+    for i in range(p):
+        for j in range(i + 1, p):
+            a, b, da, db = D[i, j], D[j, i], dD[i, j], dD[j, i]
+            if a == b:
+                continue
+            if da + db <= 0:
+                return D, np.inf
+            t = (a * db + b * da) / (da + db)
+            Dn[i, j] = Dn[j, i] = t
+            dist = max(dist, abs(a - b) / (da + db))
+    return Dn, dist
+
+
+def search_nearby(ss: StateSpace, precision: Precision) -> NearbySearch:
+    """Smallest move of B, C (and D to its nearest symmetric matrix) inside the precision box that
+    gives an NI plant (A kept)."""
+    D_new, dist_D = symmetric_D(ss.D, precision.dD) if ss.D.size else (ss.D, 0.0)
+    if dist_D > 1.0:
+        return NearbySearch(None, None, "", f"D - D^T is outside the precision of D "
+                            f"({dist_D:.3g} x the precision): no NI plant with D = D^T in the box")
+    co = modal_coordinates(ss.A, ss.B, ss.C)
+    B_new, C_new, dist, status, steps = _search(ss, co, precision.dB, precision.dC)
+    if B_new is None:
+        return NearbySearch(None, None, "", f"no NI plant found by moving B and C (solver: {status})")
+    moved = "B" if steps == 0 else "B, C"
+    kept = "A, D unchanged"
+    if dist_D > 0:
+        moved += ", D"
+        kept = f"D symmetrized ({dist_D:.3g} x its precision), A unchanged"
+    dist = max(dist, dist_D)
+    return NearbySearch(StateSpace(ss.A, B_new, C_new, D_new), dist, moved,
+                        f"{moved} moved by at most {dist:.3g} x the precision ({kept}; "
+                        f"{steps + 1} convex step(s), solver {status})")
+
+
+def box_excludes_ni(ss: StateSpace, precision: Precision, bands, clusters=()) -> tuple[bool, str]:
+    """Can no plant in the box be NI? True only when some violation exceeds twice what any
+    perturbation inside the box moves it, to first order: a band's worst value of j(G - G*)
+    against the box's effect on H at that frequency, or an unstable pole's real part against the
+    box's effect on that eigenvalue (|y|^T dA |x| / |y^H x|). Otherwise the search's failure
+    proves nothing (it is not complete: A is kept, B and C move along one convex family)."""
+    from higs_cli.ni.bands import Evaluator
+    from higs_cli.ni.poles import _balanced
+
+    bounds = (precision.dA, precision.dB, precision.dC, precision.dD)
+    ev = Evaluator(ss, np.linalg.eigvals(ss.A))
+    why = []
+    for b in bands:
+        if b.source != "model":
+            continue
+        w = b.at_rad_s if b.at_rad_s > 0 else 0.5 * (b.hi_outer if b.hi_outer else 1.0)
+        rb = float(ev.data_radius(np.array([w]), bounds)[0])
+        lam = ev.lam_min(w)
+        if np.isfinite(lam) and -lam > 2.0 * rb:
+            why.append(f"at {w:.6g} rad/s lambda_min = {lam:.4g}, while the box moves it by at most ~{rb:.3g}")
+    unstable = [c for c in clusters if c.classification == "unstable"]
+    if unstable:
+        from scipy.linalg import eig
+
+        Ab, d = _balanced(ss.A)
+        dAb = precision.dA * d[None, :] / d[:, None]
+        lam, VL, VR = eig(Ab, left=True, right=True)
+        for c in unstable:
+            for i in c.members:
+                s = abs(VL[:, i].conj() @ VR[:, i])
+                rb = float(np.abs(VL[:, i]) @ dAb @ np.abs(VR[:, i]) / max(s, 1e-300))
+                if lam[i].real > 2.0 * rb:
+                    why.append(f"pole {lam[i]:.6g} has Re > 0 beyond the box's reach ~{rb:.3g}")
+    return bool(why), "; ".join(why)

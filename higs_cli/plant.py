@@ -1,0 +1,332 @@
+"""Plant models: frozen dataclasses for state-space and frequency-response plants.
+
+Pure data and small pure helpers; file loading lives in :mod:`higs_cli.io.files`.
+Sign convention everywhere: ``y = G(s) u`` with ``G(s) = C (sI - A)^-1 B + D`` and the
+HIGS applied in *positive* feedback, ``u = HIGS(y)``, as in the reference paper.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields
+from typing import Any
+
+import numpy as np
+
+from higs_cli.display import Display
+
+
+def _equal(a: Any, b: Any) -> bool:
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        return isinstance(a, np.ndarray) and isinstance(b, np.ndarray) and a.shape == b.shape \
+            and bool(np.array_equal(a, b))
+    return bool(a == b)
+
+
+class ArrayEquality:
+    """``==`` field by field, arrays compared by shape and values (no hash: the arrays can change)."""
+
+    def __eq__(self, other: object) -> bool:
+        if type(other) is not type(self):
+            return NotImplemented
+        return all(_equal(getattr(self, f.name), getattr(other, f.name)) for f in fields(self))  # type: ignore[arg-type]
+
+    __hash__ = None  # type: ignore[assignment]
+
+
+def _matrix(value: Any, name: str, allow_complex: bool = False) -> np.ndarray:
+    arr = np.asarray(value)
+    if arr.ndim == 0 and arr.size == 1:
+        arr = arr.reshape(1, 1)
+    if arr.ndim != 2:
+        from higs_cli.errors import ArgumentError
+
+        raise ArgumentError(name, f"expected a 2-D matrix, got an array of shape {arr.shape}")
+    if not allow_complex and np.iscomplexobj(arr):
+        from higs_cli.errors import ArgumentError
+
+        raise ArgumentError(name, "expected real entries")
+    return arr if arr.dtype == np.float64 else arr.astype(float)
+
+
+@dataclass(frozen=True, eq=False, repr=False)
+class StateSpace(ArrayEquality, Display):
+    """A continuous-time realization ``(A, B, C, D)``: ``G(s) = C (sI - A)^-1 B + D``.
+
+    Parameters
+    ----------
+    A, B, C : array_like
+        ``n x n``, ``n x m`` and ``p x n`` real matrices (scalars count as 1 x 1).
+    D : array_like, optional
+        ``p x m`` feedthrough; zeros when omitted.
+
+    Raises
+    ------
+    ArgumentError
+        When a matrix is not 2-D, not real, or its size does not fit the others (names it).
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        from higs_cli.errors import ArgumentError
+
+        A, B, C = (_matrix(getattr(self, k), k) for k in ("A", "B", "C"))
+        n = A.shape[0]
+        if A.shape != (n, n):
+            raise ArgumentError("A", f"expected a square matrix, got {A.shape[0]}x{A.shape[1]}")
+        if B.shape[0] != n:
+            raise ArgumentError("B", f"expected {n} rows (one per state), got {B.shape[0]}")
+        if C.shape[1] != n:
+            raise ArgumentError("C", f"expected {n} columns (one per state), got {C.shape[1]}")
+        D = np.zeros((C.shape[0], B.shape[1])) if self.D is None else _matrix(self.D, "D")
+        if D.shape != (C.shape[0], B.shape[1]):
+            raise ArgumentError("D", f"expected {C.shape[0]}x{B.shape[1]} (outputs x inputs), got "
+                                f"{D.shape[0]}x{D.shape[1]}")
+        for key, arr in (("A", A), ("B", B), ("C", C), ("D", D)):
+            object.__setattr__(self, key, arr)
+
+    def _summary(self) -> dict[str, Any]:
+        return {"n_states": self.n_states, "n_inputs": self.n_inputs, "n_outputs": self.n_outputs,
+                "feedthrough": bool(np.any(self.D))}
+
+    @property
+    def n_states(self) -> int:
+        return self.A.shape[0]
+
+    @property
+    def n_inputs(self) -> int:
+        return self.B.shape[1]
+
+    @property
+    def n_outputs(self) -> int:
+        return self.C.shape[0]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"A": self.A, "B": self.B, "C": self.C, "D": self.D}
+
+
+@dataclass(frozen=True, eq=False)
+class Precision(ArrayEquality):
+    """Entrywise uncertainty (absolute, >= 0) of each state-space matrix.
+
+    ``mode`` is ``"auto"`` (half a unit in the last printed decimal of each entry) or
+    ``"uniform"`` (one number for every entry).
+    """
+
+    dA: np.ndarray
+    dB: np.ndarray
+    dC: np.ndarray
+    dD: np.ndarray
+    mode: str
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "mode": self.mode,
+            "max_abs": float(max(np.max(d, initial=0.0) for d in (self.dA, self.dB, self.dC, self.dD))),
+        }
+
+
+@dataclass(frozen=True, eq=False)
+class FrequencyData(ArrayEquality):
+    """Measured frequency response: ``response[k]`` is ``G(j omega_rad_s[k])`` (p x m).
+
+    Parameters
+    ----------
+    omega_rad_s : numpy.ndarray
+        Positive, strictly increasing frequencies (rad/s), shape (nf,).
+    response : numpy.ndarray
+        Complex responses, shape (nf, p, m).
+    source : str
+        Where the data came from (a file name).
+    """
+
+    omega_rad_s: np.ndarray
+    response: np.ndarray
+    source: str = ""
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.response.shape[1], self.response.shape[2]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "source": self.source,
+            "points": int(self.omega_rad_s.size),
+            "omega_min_rad_s": float(self.omega_rad_s[0]),
+            "omega_max_rad_s": float(self.omega_rad_s[-1]),
+        }
+
+
+@dataclass(frozen=True)
+class Implementation:
+    """The device's digital controller: sample rate, computation delay, actuator limit.
+
+    Parameters
+    ----------
+    sample_rate_hz : float, optional
+        The controller's sample rate (the discrete engine needs one).
+    delay_samples : int, optional
+        Computation delay in samples (None: not set here; merging keeps the other value).
+    output_limit : tuple of float, optional
+        Actuator saturation per channel, plant input units.
+    """
+
+    sample_rate_hz: float | None = None
+    delay_samples: int | None = None  # None = not set here (merging keeps the other value)
+    output_limit: tuple[float, ...] | None = None  # per channel, plant input units
+
+    @property
+    def delay(self) -> int:
+        """The computation delay in samples (0 when not set)."""
+        return int(self.delay_samples or 0)
+
+    def merged(self, override: "Implementation | None") -> "Implementation":
+        """This implementation with the fields that ``override`` sets replacing ours."""
+        if override is None:
+            return self
+        return Implementation(
+            sample_rate_hz=override.sample_rate_hz if override.sample_rate_hz is not None else self.sample_rate_hz,
+            delay_samples=override.delay_samples if override.delay_samples is not None else self.delay_samples,
+            output_limit=override.output_limit if override.output_limit is not None else self.output_limit,
+        )
+
+
+@dataclass(frozen=True, repr=False)
+class Plant(Display):
+    """A plant: a state-space model, measured frequency-response data, or both.
+
+    Build one from a plant file (:func:`higs_cli.load_plant`), from matrices (:meth:`from_matrices`),
+    from a python-control system (:meth:`from_control`) or a scipy.signal LTI object
+    (:meth:`from_scipy`). ``==`` compares every field, arrays by value.
+
+    Parameters
+    ----------
+    name : str
+        The plant's name.
+    ss : StateSpace, optional
+        The model.
+    frd : FrequencyData, optional
+        Measured frequency-response data (with or without a model).
+    precision : Precision, optional
+        Entrywise uncertainty of the model's matrices (``certify`` then searches the box).
+    description, inputs, outputs, implementation, expect, source_file
+        Free text, channel names, the device's digital controller, a batch expectation, the file.
+    """
+
+    name: str
+    ss: StateSpace | None = None
+    frd: FrequencyData | None = None
+    precision: Precision | None = None
+    description: str = ""
+    inputs: tuple[str, ...] = ()
+    outputs: tuple[str, ...] = ()
+    implementation: Implementation = field(default_factory=Implementation)
+    expect: dict[str, Any] = field(default_factory=dict)
+    source_file: str = ""
+
+    __hash__ = None  # type: ignore[assignment]  # fields hold arrays and dicts
+
+    @classmethod
+    def from_matrices(cls, A: Any, B: Any, C: Any, D: Any = None, *, name: str = "plant", **extra: Any) -> "Plant":
+        """A plant from its state-space matrices.
+
+        Parameters
+        ----------
+        A, B, C : array_like
+            ``n x n``, ``n x m`` and ``p x n`` real matrices of ``G(s) = C (sI - A)^-1 B + D``.
+        D : array_like, optional
+            ``p x m`` feedthrough; zeros when omitted.
+        name : str
+            The plant's name (shown in results and reports).
+        **extra
+            Other :class:`Plant` fields: ``description``, ``inputs``, ``outputs``,
+            ``implementation`` (e.g. ``Implementation(sample_rate_hz=80e3)``), ``precision``.
+
+        Returns
+        -------
+        Plant
+            The plant, with ``ss`` set.
+        """
+        return cls(name=name, ss=StateSpace(A, B, C, D), **extra)
+
+    @classmethod
+    def from_control(cls, sys: Any, *, name: str = "plant", **extra: Any) -> "Plant":
+        """A plant from a python-control system (``pip install higs[control]``).
+
+        Parameters
+        ----------
+        sys : control.StateSpace, control.TransferFunction or control.FrequencyResponseData
+            A continuous-time system. A transfer function becomes a minimal state-space
+            realization; frequency-response data become measured data (``frd``).
+        name : str
+            The plant's name.
+        **extra
+            Other :class:`Plant` fields, as in :meth:`from_matrices`.
+
+        Returns
+        -------
+        Plant
+            The plant, with ``ss`` (state space, transfer function) or ``frd`` set.
+        """
+        from higs_cli.lti.convert import from_control
+
+        model = from_control(sys)
+        key = "frd" if isinstance(model, FrequencyData) else "ss"
+        return cls(name=name, **{key: model}, **extra)
+
+    @classmethod
+    def from_scipy(cls, lti: Any, *, name: str = "plant", **extra: Any) -> "Plant":
+        """A plant from a continuous-time ``scipy.signal`` LTI object.
+
+        Parameters
+        ----------
+        lti : scipy.signal.lti, StateSpace, TransferFunction or ZerosPolesGain
+            The system; transfer functions and zero-pole-gain forms become a minimal realization.
+        name : str
+            The plant's name.
+        **extra
+            Other :class:`Plant` fields, as in :meth:`from_matrices`.
+
+        Returns
+        -------
+        Plant
+            The plant, with ``ss`` set.
+        """
+        from higs_cli.lti.convert import from_scipy
+
+        return cls(name=name, ss=from_scipy(lti), **extra)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """(outputs, inputs)."""
+        if self.ss is not None:
+            return self.ss.n_outputs, self.ss.n_inputs
+        assert self.frd is not None
+        return self.frd.shape
+
+    @property
+    def is_square(self) -> bool:
+        p, m = self.shape
+        return p == m
+
+    def output_names(self) -> tuple[str, ...]:
+        return self.outputs or tuple(f"y{i + 1}" for i in range(self.shape[0]))
+
+    def input_names(self) -> tuple[str, ...]:
+        return self.inputs or tuple(f"u{i + 1}" for i in range(self.shape[1]))
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "name": self.name,
+            "description": self.description,
+            "source_file": self.source_file,
+            "shape": list(self.shape),
+            "n_states": self.ss.n_states if self.ss is not None else None,
+            "has_frd": self.frd is not None,
+            "precision": self.precision.to_dict() if self.precision is not None else None,
+            "inputs": list(self.input_names()),
+            "outputs": list(self.output_names()),
+        }

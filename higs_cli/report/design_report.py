@@ -1,0 +1,306 @@
+"""Report of ``higs design``: sweep plot, time responses, and a Markdown + self-contained HTML narrative."""
+
+from __future__ import annotations
+
+import base64
+import html
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from higs_cli.io.atomic import save_figure, write_json, write_text
+
+
+def _ms(v: float | None) -> str:
+    return "-" if v is None or not math.isfinite(v) else f"{v * 1e3:.3g} ms"
+
+
+def sweep_figure(result: Any, names: tuple[str, ...], reference: Any = None):
+    """Score vs omega_h per channel: every accepted run, the best score per omega_h, the choice."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    sw = result.sweep
+    c = sw.omega_h.shape[1]
+    fig, axes = plt.subplots(1, c, figsize=(5.2 * c, 3.8), squeeze=False)
+    ok = np.isfinite(sw.scores)
+    unit = " [ms]" if sw.metric == "settling" else (" [%]" if sw.metric == "overshoot" else "")
+    scale = 1e3 if sw.metric == "settling" else 1.0
+    for i, ax in enumerate(axes[0]):
+        w = sw.omega_h[:, i]
+        sc = ax.scatter(w[ok], sw.scores[ok] * scale, c=sw.fraction[ok], cmap="viridis", s=10, vmin=0, vmax=1,
+                        label="accepted runs")
+        if np.any(~ok):
+            top = np.nanmax(sw.scores) * scale * 1.08 if np.any(ok) else 1.0
+            ax.scatter(w[~ok], np.full(np.sum(~ok), top), marker="x", color="0.6", s=12, label="rejected")
+        uw = np.unique(np.round(w[ok], 6))
+        env = [np.min(sw.scores[ok][np.round(w[ok], 6) == u]) * scale for u in uw]
+        ax.plot(uw, env, color="k", lw=0.8, label="best at this omega_h")
+        j = sw.chosen
+        ax.scatter([sw.omega_h[j, i]], [sw.scores[j] * scale], marker="*", s=160, color="red", zorder=5, label="chosen")
+        ref = sw.context.get("first_resonance_rad_s")
+        if ref:
+            ax.axvline(ref[i], color="tab:orange", ls=":", lw=1, label="first resonance")
+        cen = sw.context.get("grid_center_rad_s")
+        if cen:
+            ax.axvline(cen[i], color="tab:purple", ls="--", lw=0.8, label="k_h x first resonance")
+        if reference is not None and len(reference.omega_h) == c:
+            ax.axvline(reference.omega_h[i], color="tab:red", ls="-.", lw=0.8, label=f"reference ({reference.name or 'compare'})")
+        ax.set_xscale("log")
+        from matplotlib.ticker import NullFormatter
+
+        ax.xaxis.set_minor_formatter(NullFormatter())
+        ax.set_xlabel(f"omega_h{i + 1} [rad/s]" + (f" ({names[i]})" if i < len(names) else ""))
+        ax.set_ylabel(f"{sw.metric}{unit}")
+        ax.grid(True, which="both", alpha=0.3)
+    axes[0][0].legend(fontsize=7, loc="best")
+    fig.colorbar(sc, ax=axes[0].tolist(), label="gain fraction of the LMI optimum", shrink=0.8)
+    fig.suptitle(f"omega_h sweep ({sw.n_runs} runs, {sw.context.get('scenario', {}).get('kind', '')})", fontsize=10)
+    return fig
+
+
+def _envelope(t: np.ndarray, y: np.ndarray, buckets: int = 1000) -> tuple[np.ndarray, np.ndarray]:
+    """At most ~2 ``buckets`` + a few samples of a long trace: each bucket's minimum and maximum, in time
+    order. A plot a few hundred pixels wide looks the same (every peak is kept), and drawing it and
+    placing the legend no longer scale with the run length."""
+    n = t.size
+    k = n // buckets
+    if k < 4:
+        return t, y
+    m = buckets * k
+    block = y[:m].reshape(buckets, k)
+    base = np.arange(buckets) * k
+    idx = np.unique(np.concatenate([base + block.argmin(axis=1), base + block.argmax(axis=1),
+                                    np.arange(m, n), [0, n - 1]]))
+    return t[idx], y[idx]
+
+
+def response_figure(comparison: Any, names: tuple[str, ...]):
+    """Each output: the whole run and a zoom on the first edge; open loop, design, reference."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    d = comparison.designed
+    p = d.closed_loop.y.shape[1]
+    sc = comparison.scenario
+    closed = list(d.metrics["closed_loop"])
+    if comparison.reference is not None:
+        closed += list(comparison.reference.metrics["closed_loop"])
+    settle = [m.settling_time_s or 0.0 for m in closed]
+    span = min(sc.duration_s, max(2e-3, 2.5 * max(settle)))   # zoom on the closed-loop transients
+    edges = [float(e) for e in sc.breakpoints() if e < sc.duration_s]
+    windows = [("whole run", 0.0, sc.duration_s)]
+    windows += [(label, edges[j], min(sc.duration_s, edges[j] + span))
+                for j, label in ((0, "first rising edge"), (1, "first falling edge")) if j < len(edges)]
+    fig, axes = plt.subplots(p, len(windows), figsize=(4.2 * len(windows), 2.8 * p), squeeze=False)
+    runs = [(d.open_loop, "open loop", dict(color="0.55", lw=0.8)),
+            (d.closed_loop, "designed", dict(color="tab:blue", lw=1.1))]
+    if comparison.reference is not None:
+        runs.append((comparison.reference.closed_loop, comparison.reference_name or "reference",
+                     dict(color="tab:orange", lw=1.0, ls="--")))
+    for i in range(p):
+        for ax, (title, t0, t1) in zip(axes[i], windows):
+            for tr, label, kw in runs:
+                m = (tr.t >= t0) & (tr.t <= t1)
+                tt, yy = _envelope(tr.t[m], tr.y[m, i])
+                ax.plot(tt * 1e3, yy, label=label, **kw)
+            ax.set_xlabel("time [ms]")  # one time-axis label style in every plot
+            ax.set_ylabel(f"output {names[i] if i < len(names) else f'y{i + 1}'} (plant units)")
+            ax.grid(True, alpha=0.3)
+            ax.set_title(title, fontsize=9)
+    axes[0][0].legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def narrative(plant: Any, result: Any, comparison: Any | None) -> list[tuple[str, str]]:
+    """(heading, paragraph) pairs explaining the choice."""
+    L = result.lmi
+    c = result.controller
+    out = [("Guarantee", f"certify verdict **{result.certify_verdict}**: {result.guarantee_text}.")]
+    binding = max(L.requirements, key=lambda r: r.load)
+    gains = ", ".join(f"{k:.4g}" for k in c.k_h)
+    kh_txt = (f"K_h by the LMI K_h^-1 - sym G(0) >= {L.margin_required:g} I with the DC-gain increase bounded by "
+              f"{L.max_dc_gain_increase:g}x, objective {L.objective} (Clarabel status {L.status}, which by itself "
+              f"proves nothing). The largest equal gain the bare stability LMI allows is "
+              f"1/lambda_max(sym G(0)) = {L.equal_gain_bound:.5g}. The requirement closest to its boundary is "
+              f"'{binding.name}' (load {binding.load:.4g}; 1 = on the boundary). The design uses "
+              f"{L.gain_fraction:.3g} of the optimum: k_h = {gains}. "
+              f"Independent check of the final gains: lambda_min(K^-1 - sym G(0)) = {L.margin:.4g} > 0; DC gain from "
+              f"an input disturbance rises by {result.dc_gain_increase:.3g}x in gain mode.")
+    if L.backoff < 1.0:
+        kh_txt += f" The solver's point sat on a boundary and was scaled by {L.backoff:.9f} to lie strictly inside."
+    out.append(("Gains", kh_txt))
+    sw = result.sweep
+    if sw is not None:
+        ch = sw.chosen_dict()
+        ref = sw.context.get("first_resonance_rad_s", [])
+        rel = ", ".join(f"{w / r:.3g}" for w, r in zip(c.omega_h, ref)) if ref else ""
+        imp = sw.context.get("implementation", {})
+        rej = sw.rejected_counts()
+        ol = max(np.asarray(sw.open_loop["settling_time_s"], float))
+        txt = (f"omega_h by a simulated sweep: {sw.n_runs} runs of the sampled loop at "
+               f"{imp.get('sample_rate_hz', 0):g} Hz (delay {imp.get('delay_samples', 0)} samples) on the "
+               f"{sw.context.get('scenario', {}).get('kind')} scenario, grid ({sw.layout}) log-spaced around "
+               f"k_h times each channel's first resonance ({', '.join(f'{r:.5g}' for r in ref)} rad/s; omega_h "
+               f"acts through omega_h / (k_h omega)), gain scaling "
+               f"{'fixed' if len(sw.gain_fractions) == 1 else 'swept jointly over ' + ', '.join(f'{f:g}' for f in sw.gain_fractions)}, "
+               f"then refined around the best point. Rejected: "
+               f"{', '.join(f'{n} {r}' for r, n in rej.items()) or 'none'}. Metric {sw.metric}: the chosen "
+               f"omega_h = {', '.join(f'{w:.5g}' for w in c.omega_h)} rad/s ({rel} x resonance) scores "
+               f"{ch['score']:.4g}; worst-output settling {_ms(float(np.max(ch['settling_time_s'])))} against "
+               f"{_ms(ol)} in open loop. omega_h does not enter the stability condition, so the sweep can only "
+               f"change performance, not the guarantee.")
+        for r, v in sw.robustness.items():
+            worst = v.get("worst_score")
+            val = _ms(worst) if (sw.metric == "settling" and worst is not None) else \
+                ("-" if worst is None else f"{worst:.4g}")
+            txt += (f" Sensitivity: moving {v.get('parameter', 'omega_h')} by +-{float(v.get('radius', r)) * 100:g} % "
+                    f"({v['runs']} runs) gives a worst "
+                    f"score of {val}" + (f" ({v['rejected']} rejected)" if v["rejected"] else "") + ".")
+        out.append(("Integrator frequencies", txt))
+    elif result.omega_method == "frd_describing_function":
+        out.append(("Integrator frequencies", "FRD-only plant: omega_h chosen in the frequency domain from the "
+                    "describing-function closed loop; a quasi-linear argument, not a simulation or a guarantee."))
+    else:
+        out.append(("Integrator frequencies", "omega_h fixed on the command line."))
+    if comparison is not None:
+        dset = comparison.worst_settling("designed")
+        txt = f"Second path (the simulate API, not the sweep kernel): worst-output settling {_ms(dset)} for the design"
+        if comparison.reference is not None:
+            rset = comparison.worst_settling("reference")
+            if dset is not None and rset is not None and dset < rset:
+                verdict = "faster than"
+            elif dset is not None and rset is not None and dset == rset:
+                verdict = "no slower than"
+            else:
+                verdict = "SLOWER than"
+            txt += (f", {_ms(rset)} for the reference '{comparison.reference_name}' "
+                    f"(k_h = {', '.join(f'{k:.4g}' for k in comparison.reference_controller.k_h)}, omega_h = "
+                    f"{', '.join(f'{w:.5g}' for w in comparison.reference_controller.omega_h)}): the design settles "
+                    f"{verdict} the reference")
+        elif comparison.reference_error:
+            txt += f"; the reference failed: {comparison.reference_error}"
+        out.append(("Comparison", txt + "."))
+    sg = getattr(result, "small_gain", ())
+    carriers = [n for n in result.notes if n.startswith("band ") and "multiplier" in n]
+    if "loop_" in str(getattr(result, "guarantee", "")):
+        # the loop certificate proves the hybrid loop; it replaces the per-band small-gain heuristic
+        out.append(("Loop certificate", "the closed loop is certified (docs/loop_certificate.md); which multiplier "
+                    "carries each frequency band: " + ("; ".join(carriers) if carriers else
+                                                       "see higs certify --controller --engine continuous") + "."))
+        sg = ()
+    if sg:
+        from higs_cli.design.small_gain import NOTE, describe
+
+        ok = all(b.below_one for b in sg)
+        lines = [describe(b) for b in sg]
+        out.append(("Small-gain check on the violation bands",
+                    f"certify found {len(sg)} band(s) where the plant is not NI, so the NI argument says nothing "
+                    f"there; the HIGS sector bounds its gain by k_max, and k_max sup sigma_max(G(jw)) over each band "
+                    f"is {'below' if ok else 'NOT below'} one ({NOTE}). "
+                    + " ".join(f"{t[:1].upper()}{t[1:]}." for t in lines)))
+    if result.warnings:
+        out.append(("Warnings", "\n".join(f"- {w}" for w in result.warnings)))
+    if result.notes:
+        out.append(("Notes", "\n".join(f"- {n}" for n in result.notes)))
+    return out
+
+
+def _table(comparison: Any) -> list[list[str]]:
+    from higs_cli.report.numbers import num
+
+    rows = [["design", "output", "peak", "worst 2 % settling", "overshoot [%]", "IAE", "DC gain x open loop"]]
+    for r in comparison.rows():
+        dc = r.get("dc_gain_ratio")
+        rows.append([r["design"], r["output"], num(r.get("peak")), _ms(r["settling_time_s"]),
+                     "-" if r["overshoot_pct"] is None else num(r["overshoot_pct"], 3),
+                     num(r["iae"]), "-" if dc is None else f"{num(dc, 3)}x"])
+    return rows
+
+
+def write_report(out_dir: str | Path, plant: Any, result: Any, options: Any, comparison: Any | None) -> list[Path]:
+    """Write sweep.png, response.png, report.md, report.html and design.json into ``out_dir``.
+
+    report.md / report.html: the same two names every command's --report folder uses.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = Path(out_dir)
+    names = plant.output_names()
+    written: list[Path] = []
+    images: list[tuple[str, str]] = []
+    if result.sweep is not None and result.sweep.chosen is not None:
+        fig = sweep_figure(result, names, comparison.reference_controller if comparison is not None else None)
+        written.append(save_figure(fig, out / "sweep.png", dpi=110, bbox_inches="tight"))
+        plt.close(fig)
+        images.append(("sweep.png", "Score against omega_h per channel"))
+    if comparison is not None:
+        fig = response_figure(comparison, names)  # laid out by tight_layout: no second (bbox) layout pass
+        written.append(save_figure(fig, out / "response.png", dpi=110))
+        plt.close(fig)
+        images.append(("response.png", f"{comparison.scenario.kind} response: open loop, design, reference"))
+    paras = narrative(plant, result, comparison)
+    c = result.controller
+    title = f"HIGS design for {plant.name}"
+    md = [f"# {title}", "", f"**{result.guarantee_text}**", "",
+          f"Controller `{c.type}`: k_h = [{', '.join(f'{k:.6g}' for k in c.k_h)}], "
+          f"omega_h = [{', '.join(f'{w:.6g}' for w in c.omega_h)}] rad/s", ""]
+    for head, text in paras:
+        md += [f"## {head}", "", text, ""]
+    table = _table(comparison) if comparison is not None else None
+    if table:
+        md += ["## Responses", "", "| " + " | ".join(table[0]) + " |", "|" + "---|" * len(table[0])]
+        md += ["| " + " | ".join(r) + " |" for r in table[1:]] + [""]
+    for fname, cap in images:
+        md += [f"![{cap}]({fname})", ""]
+    written.append(write_text(out / "report.md", "\n".join(md)))
+    written.append(write_text(out / "report.html", _html(title, result, paras, table, out, images)))
+    data = result.to_dict()
+    if comparison is not None:
+        data["comparison"] = comparison.to_dict()
+    written.append(write_json(out / "design.json", data))
+    return written
+
+
+def _bold(text: str) -> str:
+    parts = text.split("**")
+    return "".join(f"<b>{p}</b>" if i % 2 else p for i, p in enumerate(parts))
+
+
+def _html(title: str, result: Any, paras, table, out: Path, images) -> str:
+    esc = html.escape
+    color = {"theorem": "#1a7f37", "nearby_plant": "#9a6700", "none": "#cf222e", "data_only": "#cf222e",
+             "fitted_model": "#9a6700"}.get(result.guarantee.split("+")[0], "#cf222e")
+    c = result.controller
+    body = [f"<h1>{esc(title)}</h1>", f'<p style="color:{color};font-weight:bold">{esc(result.guarantee_text)}</p>',
+            f"<p>Controller <code>{esc(c.type)}</code>: k_h = [{esc(', '.join(f'{k:.6g}' for k in c.k_h))}], "
+            f"omega_h = [{esc(', '.join(f'{w:.6g}' for w in c.omega_h))}] rad/s</p>"]
+    for head, text in paras:
+        if text.startswith("- "):
+            items = "".join(f"<li>{esc(line[2:])}</li>" for line in text.splitlines())
+            body += [f"<h2>{esc(head)}</h2>", f"<ul>{items}</ul>"]
+        else:
+            body += [f"<h2>{esc(head)}</h2>", f"<p>{_bold(esc(text))}</p>"]
+    if table:
+        body.append("<h2>Responses</h2><table><tr>" + "".join(f"<th>{esc(h)}</th>" for h in table[0]) + "</tr>")
+        body += ["<tr>" + "".join(f"<td>{esc(v)}</td>" for v in r) + "</tr>" for r in table[1:]]
+        body.append("</table>")
+    for fname, cap in images:
+        data = base64.b64encode((out / fname).read_bytes()).decode("ascii")
+        body.append(f'<figure><img alt="{esc(cap)}" src="data:image/png;base64,{data}">'
+                    f"<figcaption>{esc(cap)}</figcaption></figure>")
+    css = ("body{font-family:system-ui,sans-serif;max-width:1100px;margin:2em auto;line-height:1.45;padding:0 1em}"
+           "table{border-collapse:collapse}td,th{border:1px solid #ccc;padding:3px 8px;text-align:right}"
+           "img{max-width:100%}code{background:#f3f3f3;padding:1px 4px}")
+    return (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{esc(title)}</title><style>{css}</style>"
+            f"</head><body>{''.join(body)}</body></html>\n")

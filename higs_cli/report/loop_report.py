@@ -1,0 +1,119 @@
+"""Report of the loop certificate (``higs certify --controller``): report.md, report.html, PNG plots.
+
+Plots: lambda_min He Z(jw) with the tau share (T - He(TKG)) and the nu share (He(jw N G)) on a
+signed-log axis, so the reader sees which multiplier carries each band; for SISO plants the
+Popov-like plot (Re G, w Im G) with the certificate's line Re G + q w Im G = 1/k, q = nu / (tau k).
+The grids here are for plotting only; the verdict never uses them.
+"""
+
+from __future__ import annotations
+
+import html
+from pathlib import Path
+
+import numpy as np
+
+from higs_cli.io.atomic import save_figure, write_text
+from higs_cli.loop.result import LoopCertificate
+from higs_cli.plant import Plant
+from higs_cli.report.html_page import embedded_images, page
+
+
+def _he(M: np.ndarray) -> np.ndarray:
+    return 0.5 * (M + np.conj(np.swapaxes(M, -1, -2)))
+
+
+def _response(plant: Plant) -> tuple[np.ndarray, np.ndarray]:
+    from higs_cli.lti import freqresp
+
+    if plant.ss is None:
+        return plant.frd.omega_rad_s, plant.frd.response
+    mags = np.abs(np.linalg.eigvals(plant.ss.A))
+    mags = mags[mags > 0]
+    w = np.unique(np.concatenate([np.logspace(np.log10(mags.min()) - 2, np.log10(mags.max()) + 2, 3000), mags]))
+    return w, freqresp(plant.ss, w)
+
+
+def _plots(res: LoopCertificate, plant: Plant, out: Path) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    files = []
+    w, G = _response(plant)
+    k = np.asarray(res.k_h)
+    tau, nu = np.asarray(res.tau), np.asarray(res.nu)
+    if res.engine == "continuous" and tau.size:
+        T, TK, N = np.diag(tau), np.diag(tau * k), np.diag(nu)
+        a = np.linalg.eigvalsh(T[None] - _he(TK[None] @ G))[:, 0]
+        b = np.linalg.eigvalsh(_he(1j * w[:, None, None] * (N[None] @ G)))[:, 0]
+        z = np.linalg.eigvalsh(T[None] - _he(TK[None] @ G) + _he(1j * w[:, None, None] * (N[None] @ G)))[:, 0]
+        fig, ax = plt.subplots(figsize=(8, 4.5))
+        ax.semilogx(w, z, "k", lw=2, label="lambda_min He Z (must stay > 0)")
+        ax.semilogx(w, a, "tab:blue", lw=1, label="tau share: lambda_min(T - He(T K G))")
+        ax.semilogx(w, b, "tab:orange", lw=1, label="nu share: lambda_min He(jw N G)")
+        ax.axhline(0, color="grey", lw=0.8)
+        lin = max(1e-6, 1e-3 * float(np.max(np.abs(z))))
+        ax.set_yscale("symlog", linthresh=lin)
+        ax.set_xlabel("frequency [rad/s]")
+        ax.set_title(f"{res.plant}: He Z(jw), Z = T - TKG + sNG ({res.verdict})")
+        ax.legend(fontsize=8)
+        ax.grid(True, which="both", alpha=0.3)
+        files.append(save_figure(fig, out / "he_z.png", dpi=110))
+        plt.close(fig)
+        if G.shape[1] == 1 and tau[0] > 0:
+            g = G[:, 0, 0]
+            q = nu[0] / (tau[0] * k[0])
+            fig, ax = plt.subplots(figsize=(6, 5))
+            ax.plot(g.real, w * g.imag, "tab:blue", lw=1.2, label="(Re G, w Im G)")
+            x = np.linspace(min(g.real.min(), 0), max(g.real.max(), 1 / k[0]) * 1.1, 50)
+            if q > 0:
+                ax.plot(x, (1 / k[0] - x) / q, "tab:red", lw=1, label=f"Re G + q w Im G = 1/k, q = {q:.3g} s")
+            ax.axvline(1 / k[0], color="grey", ls=":", lw=1, label="1/k (circle criterion)")
+            ax.set_xlabel("Re G(jw)")
+            ax.set_ylabel("w Im G(jw)  (rad/s)")
+            ax.set_title("Popov-like plot: the curve must stay below the line")
+            ax.legend(fontsize=8)
+            ax.grid(True, alpha=0.3)
+            files.append(save_figure(fig, out / "popov.png", dpi=110))
+            plt.close(fig)
+    return files
+
+
+def _markdown(res: LoopCertificate, images: list[Path]) -> str:
+    lines = [f"# Loop certificate: {res.plant}", "", f"**Verdict: `{res.verdict}`** ({res.engine} engine), "
+             f"K_h = {list(res.k_h)}", "", res.theorem, ""]
+    if res.reason:
+        lines += [f"Reason: {res.reason}", ""]
+    lines += [f"Multipliers: tau = {list(res.tau)}, nu = {list(res.nu)}", ""]
+    if res.spr_margin is not None:
+        lines += [f"SPR margin min lambda_min He Z = {res.spr_margin:.6g} at {res.spr_margin_at_rad_s} rad/s", ""]
+    if res.certified_gain_scale is not None:
+        lines += [f"Certified gain range: c K_h for 0 < c <= {res.certified_gain_scale:.6g}", ""]
+    if res.saturation:
+        lines += [f"Saturation: {res.saturation}", ""]
+    lines += ["| check | result | value | detail |", "|---|---|---|---|"]
+    for c in res.checks:
+        v = "-" if c.value is None else (f"{c.value:.6g}" if isinstance(c.value, float) else str(c.value))
+        lines.append(f"| {c.name} | {'pass' if c.passed else 'FAIL'} | {v} | {c.detail.replace('|', '/')} |")
+    if res.bands:
+        lines += ["", "Which multiplier carries each band of He Z:", "", "| from rad/s | to rad/s | carrier |",
+                  "|---|---|---|"]
+        lines += [f"| {b.lo_rad_s:.4g} | {b.hi_rad_s:.4g} | {b.carrier} |" for b in res.bands]
+    lines += [""] + [f"![{p.stem}]({p.name})" for p in images]
+    return "\n".join(lines) + "\n"
+
+
+def _html(res: LoopCertificate, md: str, images: list[Path]) -> str:
+    body = [f"<h1>Loop certificate: {html.escape(res.plant)}</h1>", "<pre>" + html.escape(md) + "</pre>"]
+    body += embedded_images(images)  # embedded: the HTML file stands alone
+    return page("Loop certificate", body)
+
+
+def write_loop_report(res: LoopCertificate, plant: Plant, out_dir: str | Path) -> list[Path]:
+    """Write report.md, report.html (self-contained) and the PNG plots into ``out_dir``."""
+    out = Path(out_dir)
+    images = _plots(res, plant, out)
+    md = _markdown(res, images)
+    return images + [write_text(out / "report.md", md), write_text(out / "report.html", _html(res, md, images))]

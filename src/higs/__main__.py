@@ -1,3 +1,0 @@
-from higs.cli.app import main
-
-main()
