@@ -36,6 +36,15 @@ class Controller:
         A label for reports.
     extra : dict
         Provenance written by ``higs design`` (the ``design:`` block of a controller file).
+
+    Examples
+    --------
+    >>> from higs_cli import Controller
+    >>> c = Controller("multi_higs", k_h=(0.5617, 0.6003), omega_h=(11516.0, 11560.0))
+    >>> c.n_channels
+    2
+    >>> c.to_dict()
+    {'type': 'multi_higs', 'k_h': [0.5617, 0.6003], 'omega_h': [11516.0, 11560.0]}
     """
 
     type: str
@@ -51,7 +60,16 @@ class Controller:
         return len(self.k_h) if self.type == "multi_higs" else 1
 
     def cascade_violations(self) -> list[str]:
-        """The cascade NNI condition(s) this controller violates (empty if none or not a cascade)."""
+        """The cascade NNI condition(s) this controller violates (empty if none or not a cascade).
+
+        Examples
+        --------
+        >>> from higs_cli import Controller
+        >>> Controller("cascade_higs", k_h=(100.0, 5.0), omega_h=(30.0, 30.0)).cascade_violations()
+        []
+        >>> Controller("cascade_higs", k_h=(1.0, 2.0), omega_h=(30.0, 10.0)).cascade_violations()
+        ['k2*omega1 <= k1*omega2 (got 60 > 10)']
+        """
         if self.type != "cascade_higs":
             return []
         k1, k2 = self.k_h

@@ -37,6 +37,15 @@ class InputError(HigsError):
         Dotted path of the offending field, e.g. ``state_space.A[2]``.
     expected : str
         What was expected, in plain words (and, when useful, what was found).
+
+    Examples
+    --------
+    >>> from higs_cli import InputError
+    >>> err = InputError("plant.yaml", "state_space.B", "expected 4 rows (one per state), got 3")
+    >>> print(err)
+    plant.yaml: state_space.B: expected 4 rows (one per state), got 3
+    >>> err.exit_code, isinstance(err, ValueError)
+    (2, True)
     """
 
     exit_code = EXIT_BAD_INPUT
@@ -70,6 +79,15 @@ class ArgumentError(InputError):
         The argument's name, e.g. ``omega_h``.
     expected : str
         What was expected, in plain words (and, when useful, what was found).
+
+    Examples
+    --------
+    >>> import higs_cli
+    >>> try:
+    ...     higs_cli.describing_function(k_h=-1.0, omega_h=100.0, omega=[10.0])
+    ... except higs_cli.ArgumentError as err:
+    ...     print(err.argument, "|", err)
+    k_h | argument k_h: ...
     """
 
     def __init__(self, argument: str, expected: str):

@@ -63,6 +63,17 @@ class StateSpace(ArrayEquality, Display):
     ------
     ArgumentError
         When a matrix is not 2-D, not real, or its size does not fit the others (names it).
+
+    Examples
+    --------
+    >>> from higs_cli import StateSpace
+    >>> ss = StateSpace([[0, 1], [-4, -0.4]], [[0], [1]], [[1, 0]])
+    >>> ss.n_states, ss.n_inputs, ss.n_outputs, ss.D.tolist()
+    (2, 1, 1, [[0.0]])
+    >>> StateSpace([[0, 1], [-4, -0.4]], [[0], [1], [2]], [[1, 0]])
+    Traceback (most recent call last):
+    ...
+    higs_cli.errors.ArgumentError: argument B: expected 2 rows (one per state), got 3
     """
 
     A: np.ndarray
@@ -180,11 +191,28 @@ class Implementation:
 
     @property
     def delay(self) -> int:
-        """The computation delay in samples (0 when not set)."""
+        """The computation delay in samples (0 when not set).
+
+        Examples
+        --------
+        >>> from higs_cli import Implementation
+        >>> Implementation().delay, Implementation(delay_samples=2).delay
+        (0, 2)
+        """
         return int(self.delay_samples or 0)
 
     def merged(self, override: "Implementation | None") -> "Implementation":
-        """This implementation with the fields that ``override`` sets replacing ours."""
+        """This implementation with the fields that ``override`` sets replacing ours.
+
+        Examples
+        --------
+        A controller file's block over the plant's (what ``higs simulate`` runs):
+
+        >>> from higs_cli import Implementation
+        >>> plant_side = Implementation(sample_rate_hz=80e3, delay_samples=0)
+        >>> plant_side.merged(Implementation(delay_samples=1))
+        Implementation(sample_rate_hz=80000.0, delay_samples=1, output_limit=None)
+        """
         if override is None:
             return self
         return Implementation(
@@ -249,6 +277,19 @@ class Plant(Display):
         -------
         Plant
             The plant, with ``ss`` set.
+
+        Examples
+        --------
+        A mass on a spring and damper, force in, position out (collocated): strictly NI.
+
+        >>> import higs_cli
+        >>> p = higs_cli.Plant.from_matrices([[0, 1], [-4, -0.4]], [[0], [1]], [[1, 0]], name="osc")
+        >>> p.name, p.ss.n_states, p.frd is None
+        ('osc', 2, True)
+        >>> print(higs_cli.certify(p).verdict)
+        strictly_ni
+        >>> p == higs_cli.Plant.from_matrices([[0, 1], [-4, -0.4]], [[0], [1]], [[1, 0]], name="osc")
+        True
         """
         return cls(name=name, ss=StateSpace(A, B, C, D), **extra)
 

@@ -61,6 +61,17 @@ def load_plant(path: str | os.PathLike) -> Plant:
     ------
     InputError
         One line naming the file, the field and what was expected.
+
+    Examples
+    --------
+    >>> from higs_cli import load_plant
+    >>> mems = load_plant("mems_2dof")                   # bundled: the 2-DOF MEMS nanopositioner
+    >>> mems.ss.n_states, mems.ss.n_inputs, mems.implementation.sample_rate_hz
+    (4, 2, 80000.0)
+    >>> load_plant("no_such_plant")
+    Traceback (most recent call last):
+    ...
+    higs_cli.errors.InputError: no_such_plant: ...
     """
     path = resolve(path, "plant")
     src = str(path)
@@ -226,6 +237,13 @@ def load_controller(path: str | os.PathLike) -> Controller:
     ------
     InputError
         One line naming the file, the field and what was expected.
+
+    Examples
+    --------
+    >>> from higs_cli import load_controller
+    >>> c = load_controller("mems_2dof_paper")            # bundled: the published multi-HIGS design
+    >>> c.type, c.k_h, c.implementation.sample_rate_hz
+    ('multi_higs', (0.5617, 0.6003), 80000.0)
     """
     path = resolve(path, "controller")
     src = str(path)
