@@ -18,7 +18,9 @@ _MARK = re.compile(r"<!-- higs-help:(?P<cmd>[a-z ]*)-->")
 
 
 def _help(cmd: str) -> str:
-    args = [sys.executable, "-m", "higs_cli", *cmd.split(), "--help"]
+    # run as the `higs` command (click names the program after argv[0]), from the installed package
+    launcher = "import sys; sys.argv[0] = 'higs'; from higs_cli.cli import main; main()"
+    args = [sys.executable, "-c", launcher, *cmd.split(), "--help"]
     env = {**os.environ, "COLUMNS": "100", "TERM": "dumb", "NO_COLOR": "1", "PYTHONSAFEPATH": "1"}
     r = subprocess.run(args, capture_output=True, text=True, env=env, timeout=120)
     if r.returncode != 0:
@@ -43,3 +45,12 @@ def _api_reference() -> str:
         path = f"higs_cli.api.{name}" if inspect.ismodule(obj) else f"{obj.__module__}.{obj.__qualname__}"
         blocks.append(f"::: {path}\n")
     return "\n".join(blocks)
+
+
+_ROLE = re.compile(r":(?:mod|func|class|meth|data|attr|exc|obj):<code>(~?)([\w.]+)</code>")
+
+
+def on_page_content(html: str, page, config, files) -> str:  # noqa: ARG001 (MkDocs hook signature)
+    """Docstrings name objects with Sphinx roles (``:class:`~higs_cli.plant.Plant```); show the name
+    as Sphinx would: the full path, or its last part after a ``~``."""
+    return _ROLE.sub(lambda m: f"<code>{m[2].rsplit('.', 1)[-1] if m[1] else m[2]}</code>", html)

@@ -79,3 +79,16 @@ def test_the_docs_extra_is_pinned_for_ci():
     for requirement in extra:
         name = re.match(r"[A-Za-z0-9_.-]+", requirement)[0].lower().replace("_", "-")
         assert name in pinned, f"{name} (extra [docs]) is not pinned in constraints/ci.txt"
+
+
+def test_the_cli_reference_shows_the_help_of_every_command():
+    import typer.main
+
+    from higs_cli.cli.app import app
+
+    commands = set(typer.main.get_command(app).commands)
+    text = (ROOT / "docs" / "cli.md").read_text(encoding="utf-8")
+    shown = {m.strip() for m in re.findall(r"<!-- higs-help:([a-z ]*)-->", text)}
+    assert shown == commands | {""}, {"undocumented": commands - shown, "not a command": shown - commands - {""}}
+    for command in commands:
+        assert f"## `higs {command}" in text, f"docs/cli.md has no section for higs {command}"
