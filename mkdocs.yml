@@ -5,6 +5,10 @@ site_name: higs
 site_description: Design and verify HIGS controllers for negative-imaginary plants
 docs_dir: docs
 strict: true
+validation:            # with --strict, a link to a missing page or heading fails the build
+  links:
+    anchors: warn
+    unrecognized_links: warn
 exclude_docs: |
   *.py
 
