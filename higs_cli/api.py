@@ -178,7 +178,7 @@ def simulate(plant: Any, controller: Any, scenario: Any = "pulse", *, engine: st
     controller : Controller, str or os.PathLike
         The controller (see :func:`as_controller`).
     scenario : Scenario or str
-        A :class:`~higs_cli.sim.scenarios.Scenario`, or its kind: ``pulse`` (the paper's experiment),
+        A :class:`~higs_cli.sim.scenarios.Scenario`, or its kind: ``pulse`` (the reference experiment),
         ``step``, ``sine``, ``chirp``, ``file`` or ``initial``.
     engine : str
         ``discrete`` (the sampled controller, needs a sample rate) or ``continuous`` (exact hybrid loop).

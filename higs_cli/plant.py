@@ -2,7 +2,7 @@
 
 Pure data and small pure helpers; file loading lives in :mod:`higs_cli.io.files`.
 Sign convention everywhere: ``y = G(s) u`` with ``G(s) = C (sI - A)^-1 B + D`` and the
-HIGS applied in *positive* feedback, ``u = HIGS(y)``, as in the reference paper.
+HIGS applied in *positive* feedback, ``u = HIGS(y)``, as in the NI literature.
 """
 
 from __future__ import annotations
