@@ -68,14 +68,14 @@ def __getattr__(name: str) -> Any:
     if name in _LAZY:
         module, attr = _LAZY[name]
         if not _exists(module):
-            raise AttributeError(f"module 'higs' has no attribute {name!r} ({module} is not installed)")
+            raise AttributeError(f"module {__name__!r} has no attribute {name!r} ({module} is not installed)")
         value = importlib.import_module(module)
         value = value if attr == "__call__" else getattr(value, attr)
         globals()[name] = value  # later look-ups skip __getattr__
         return value
-    if not name.startswith("_") and _exists(f"higs.{name}"):  # subpackages: higs_cli.ni, higs_cli.codegen, ...
-        return importlib.import_module(f"higs.{name}")
-    raise AttributeError(f"module 'higs' has no attribute {name!r}")
+    if not name.startswith("_") and _exists(f"{__name__}.{name}"):  # subpackages: higs_cli.ni, higs_cli.codegen, ...
+        return importlib.import_module(f"{__name__}.{name}")
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def __dir__() -> list[str]:

@@ -121,6 +121,13 @@ def test_missing_module_is_an_attribute_error(monkeypatch):
     assert higs_cli.ni.certify is not None  # subpackages resolve too
 
 
+def test_a_subpackage_resolves_by_attribute_in_a_fresh_interpreter():
+    """Without an earlier import of it (other tests import higs_cli.ni, which hides a wrong look-up)."""
+    code = "import higs_cli; print(higs_cli.codegen.__name__); print(hasattr(higs_cli, 'nope'))"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0 and out.stdout.split() == ["higs_cli.codegen", "False"], out.stderr
+
+
 # ---------------------------------------------------------------- documented calls
 def _matrices(stem: str):
     p = higs_cli.load_plant(PLANTS / f"{stem}.yaml")
