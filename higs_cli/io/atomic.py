@@ -103,33 +103,3 @@ def write_json(path: str | os.PathLike, obj: Any) -> Path:
     from higs_cli.io.serialize import to_jsonable
 
     return write_text(path, json.dumps(to_jsonable(obj), indent=2, allow_nan=False) + "\n")
-
-
-def image_suffixes() -> tuple[str, ...]:
-    """File types matplotlib can write here (imports matplotlib: call it only when a plot is asked for)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    return tuple(sorted(FigureCanvasAgg(Figure()).get_supported_filetypes()))
-
-
-def save_figure(fig: Any, path: str | os.PathLike, **kwargs: Any) -> Path:
-    """Save a matplotlib figure atomically (render to memory, then rename)."""
-    import io
-
-    from higs_cli.io.names import escape_figure_text
-
-    escape_figure_text(fig)  # names from files are text, never mathtext
-    buf = io.BytesIO()
-    fmt = Path(path).suffix.lstrip(".") or "png"
-    kinds = fig.canvas.get_supported_filetypes()
-    if fmt.lower() not in kinds:
-        from higs_cli.errors import InputError
-
-        raise InputError(str(path), "", f"cannot write a .{fmt} image; expected one of "
-                         f"{', '.join('.' + k for k in sorted(kinds))}")
-    fig.savefig(buf, format=fmt, **kwargs)
-    return write_bytes(path, buf.getvalue())

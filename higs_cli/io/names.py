@@ -3,8 +3,8 @@
 A plant, channel or output name comes from a user's file and can hold anything: ``../../X``,
 ``**``, ``/etc/passwd``, ``$x^2$``, a comma, a newline, a terminal escape sequence. These helpers
 turn such a name into a safe file-name part (:func:`slug`, :func:`unique_slugs`), a CSV row
-(:func:`csv_line`), matplotlib text shown as typed (:func:`plot_text`) and terminal text with
-its control characters escaped (:func:`terminal_text`).
+(:func:`csv_line`) and terminal text with its control characters escaped (:func:`terminal_text`).
+Figures show names as typed through :func:`higs_cli.report.figures.plain_text`.
 """
 
 from __future__ import annotations
@@ -57,11 +57,6 @@ def csv_line(cells: Sequence[object]) -> str:
     return buf.getvalue()
 
 
-def plot_text(text: object) -> str:
-    """Text for matplotlib that is shown as typed: ``$`` is escaped, so no mathtext is parsed."""
-    return terminal_text(text).replace("\\", "\\\\").replace("$", r"\$")
-
-
 def terminal_text(text: object) -> str:
     """Control characters (escape sequences, newlines, NUL, ...) shown as ``\\x1b``-style escapes."""
     s = str(text)
@@ -85,36 +80,3 @@ def markup_text(text: object) -> str:
 def comment_text(text: object) -> str:
     """A name inside a generated C ``/* ... */`` comment: one line, and ``*/`` cannot end the comment."""
     return terminal_text(text).replace("*/", "* /")
-
-
-_DOLLAR = re.compile(r"(?<!\\)\$")
-
-
-def _plain(text: str) -> str:
-    return _DOLLAR.sub(r"\\$", terminal_text(text))
-
-
-def escape_figure_text(fig: object) -> None:
-    """Make every title, label, legend entry and free text of a matplotlib figure plain text.
-
-    Names from files reach plot titles and legends; a ``$`` pair would be parsed as mathtext
-    (markup from user strings, or a crash on bad math). Tick labels (the formatter's own mathtext
-    for log axes) are left alone. Called by :func:`higs_cli.io.atomic.save_figure` on every figure.
-    """
-    texts = list(getattr(fig, "texts", ()))
-    texts += [t for t in (getattr(fig, "_suptitle", None), getattr(fig, "_supxlabel", None),
-                          getattr(fig, "_supylabel", None)) if t is not None]
-    legends = list(getattr(fig, "legends", ()))
-    for ax in getattr(fig, "axes", ()):
-        texts += [ax.title, getattr(ax, "_left_title", None), getattr(ax, "_right_title", None),
-                  ax.xaxis.label, ax.yaxis.label, *ax.texts]
-        if ax.get_legend() is not None:
-            legends.append(ax.get_legend())
-    for leg in legends:
-        texts += [*leg.get_texts(), leg.get_title()]
-    for t in texts:
-        if t is None:
-            continue
-        s = t.get_text()
-        if s and ("$" in s or not s.isprintable()):
-            t.set_text(_plain(s))

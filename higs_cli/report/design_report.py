@@ -2,31 +2,33 @@
 
 from __future__ import annotations
 
-import base64
-import html
 import math
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from higs_cli.io.atomic import save_figure, write_json, write_text
+from higs_cli.io.atomic import write_json
+from higs_cli.report.figures import save_figure, subplots, suptitle, title
+from higs_cli.report.html_page import md_table, md_text, write_report_pages
 
 
-def _ms(v: float | None) -> str:
+def _ms(v: float | None, settled: bool | None = True) -> str:
+    """A settling time in ms; ``not settled`` when the run never settled (its value is the segment length)."""
+    if settled is False:
+        return "not settled"
     return "-" if v is None or not math.isfinite(v) else f"{v * 1e3:.3g} ms"
 
 
 def sweep_figure(result: Any, names: tuple[str, ...], reference: Any = None):
-    """Score vs omega_h per channel: every accepted run, the best score per omega_h, the choice."""
-    import matplotlib
+    """Score vs omega_h per channel: every accepted run, the best score per omega_h, the choice.
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    The axes keep to the swept omega_h; a reference line outside that range (the first resonance
+    can lie a decade away) is named in the legend with its value instead of squeezing the data.
+    """
     sw = result.sweep
     c = sw.omega_h.shape[1]
-    fig, axes = plt.subplots(1, c, figsize=(5.2 * c, 3.8), squeeze=False)
+    fig, axes = subplots(1, c, figsize=(max(6.4, 5.2 * c), 4.0), squeeze=False)
     ok = np.isfinite(sw.scores)
     unit = " [ms]" if sw.metric == "settling" else (" [%]" if sw.metric == "overshoot" else "")
     scale = 1e3 if sw.metric == "settling" else 1.0
@@ -42,24 +44,32 @@ def sweep_figure(result: Any, names: tuple[str, ...], reference: Any = None):
         ax.plot(uw, env, color="k", lw=0.8, label="best at this omega_h")
         j = sw.chosen
         ax.scatter([sw.omega_h[j, i]], [sw.scores[j] * scale], marker="*", s=160, color="red", zorder=5, label="chosen")
+        ax.set_xscale("log")
+        lo, hi = float(np.min(w)) / 1.15, float(np.max(w)) * 1.15
+        lines = []
         ref = sw.context.get("first_resonance_rad_s")
         if ref:
-            ax.axvline(ref[i], color="tab:orange", ls=":", lw=1, label="first resonance")
+            lines.append((ref[i], dict(color="tab:orange", ls=":", lw=1), "first resonance"))
         cen = sw.context.get("grid_center_rad_s")
         if cen:
-            ax.axvline(cen[i], color="tab:purple", ls="--", lw=0.8, label="k_h x first resonance")
+            lines.append((cen[i], dict(color="tab:purple", ls="--", lw=0.8), "k_h x first resonance"))
         if reference is not None and len(reference.omega_h) == c:
-            ax.axvline(reference.omega_h[i], color="tab:red", ls="-.", lw=0.8, label=f"reference ({reference.name or 'compare'})")
-        ax.set_xscale("log")
+            lines.append((reference.omega_h[i], dict(color="tab:red", ls="-.", lw=0.8),
+                          f"reference ({reference.name or 'compare'})"))
+        for x, style, label in lines:
+            inside = lo <= x <= hi
+            ax.axvline(x, label=label if inside else f"{label}: {x:.4g} rad/s, off scale", **style)
+        ax.set_xlim(lo, hi)
         from matplotlib.ticker import NullFormatter
 
         ax.xaxis.set_minor_formatter(NullFormatter())
         ax.set_xlabel(f"omega_h{i + 1} [rad/s]" + (f" ({names[i]})" if i < len(names) else ""))
         ax.set_ylabel(f"{sw.metric}{unit}")
         ax.grid(True, which="both", alpha=0.3)
-    axes[0][0].legend(fontsize=7, loc="best")
     fig.colorbar(sc, ax=axes[0].tolist(), label="gain fraction of the LMI optimum", shrink=0.8)
-    fig.suptitle(f"omega_h sweep ({sw.n_runs} runs, {sw.context.get('scenario', {}).get('kind', '')})", fontsize=10)
+    handles, labels = axes[0][0].get_legend_handles_labels()  # below the axes: never over the points
+    fig.legend(handles, labels, loc="outside lower center", ncols=min(4, len(labels)), fontsize=7)
+    suptitle(fig, f"omega_h sweep ({sw.n_runs} runs, {sw.context.get('scenario', {}).get('kind', '')})")
     return fig
 
 
@@ -81,11 +91,6 @@ def _envelope(t: np.ndarray, y: np.ndarray, buckets: int = 1000) -> tuple[np.nda
 
 def response_figure(comparison: Any, names: tuple[str, ...]):
     """Each output: the whole run and a zoom on the first edge; open loop, design, reference."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     d = comparison.designed
     p = d.closed_loop.y.shape[1]
     sc = comparison.scenario
@@ -98,24 +103,23 @@ def response_figure(comparison: Any, names: tuple[str, ...]):
     windows = [("whole run", 0.0, sc.duration_s)]
     windows += [(label, edges[j], min(sc.duration_s, edges[j] + span))
                 for j, label in ((0, "first rising edge"), (1, "first falling edge")) if j < len(edges)]
-    fig, axes = plt.subplots(p, len(windows), figsize=(4.2 * len(windows), 2.8 * p), squeeze=False)
+    fig, axes = subplots(p, len(windows), figsize=(max(6.4, 4.2 * len(windows)), 2.8 * p), squeeze=False)
     runs = [(d.open_loop, "open loop", dict(color="0.55", lw=0.8)),
             (d.closed_loop, "designed", dict(color="tab:blue", lw=1.1))]
     if comparison.reference is not None:
         runs.append((comparison.reference.closed_loop, comparison.reference_name or "reference",
                      dict(color="tab:orange", lw=1.0, ls="--")))
     for i in range(p):
-        for ax, (title, t0, t1) in zip(axes[i], windows):
+        for ax, (label_, t0, t1) in zip(axes[i], windows):
             for tr, label, kw in runs:
                 m = (tr.t >= t0) & (tr.t <= t1)
                 tt, yy = _envelope(tr.t[m], tr.y[m, i])
                 ax.plot(tt * 1e3, yy, label=label, **kw)
             ax.set_xlabel("time [ms]")  # one time-axis label style in every plot
-            ax.set_ylabel(f"output {names[i] if i < len(names) else f'y{i + 1}'} (plant units)")
+            ax.set_ylabel("output [plant units]")  # the name is in the title: a long one fits there
             ax.grid(True, alpha=0.3)
-            ax.set_title(title, fontsize=9)
+            title(ax, f"{names[i] if i < len(names) else f'y{i + 1}'}: {label_}", fontsize=9)
     axes[0][0].legend(fontsize=8)
-    fig.tight_layout()
     return fig
 
 
@@ -155,7 +159,7 @@ def narrative(plant: Any, result: Any, comparison: Any | None) -> list[tuple[str
                f"{', '.join(f'{n} {r}' for r, n in rej.items()) or 'none'}. Metric {sw.metric}: the chosen "
                f"omega_h = {', '.join(f'{w:.5g}' for w in c.omega_h)} rad/s ({rel} x resonance) scores "
                f"{ch['score']:.4g}; worst-output settling {_ms(float(np.max(ch['settling_time_s'])))} against "
-               f"{_ms(ol)} in open loop. omega_h does not enter the stability condition, so the sweep can only "
+               f"{_ms(ol, all(sw.open_loop.get('settled') or [True]))} in open loop. omega_h does not enter the stability condition, so the sweep can only "
                f"change performance, not the guarantee.")
         for r, v in sw.robustness.items():
             worst = v.get("worst_score")
@@ -219,7 +223,7 @@ def _table(comparison: Any) -> list[list[str]]:
     rows = [["design", "output", "peak", "worst 2 % settling", "overshoot [%]", "IAE", "DC gain x open loop"]]
     for r in comparison.rows():
         dc = r.get("dc_gain_ratio")
-        rows.append([r["design"], r["output"], num(r.get("peak")), _ms(r["settling_time_s"]),
+        rows.append([md_text(r["design"]), md_text(r["output"]), num(r.get("peak")), _ms(r["settling_time_s"], r.get("settled")),
                      "-" if r["overshoot_pct"] is None else num(r["overshoot_pct"], 3),
                      num(r["iae"]), "-" if dc is None else f"{num(dc, 3)}x"])
     return rows
@@ -230,77 +234,32 @@ def write_report(out_dir: str | Path, plant: Any, result: Any, options: Any, com
 
     report.md / report.html: the same two names every command's --report folder uses.
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     out = Path(out_dir)
     names = plant.output_names()
     written: list[Path] = []
     images: list[tuple[str, str]] = []
     if result.sweep is not None and result.sweep.chosen is not None:
         fig = sweep_figure(result, names, comparison.reference_controller if comparison is not None else None)
-        written.append(save_figure(fig, out / "sweep.png", dpi=110, bbox_inches="tight"))
-        plt.close(fig)
+        written.append(save_figure(fig, out / "sweep.png", dpi=110))
         images.append(("sweep.png", "Score against omega_h per channel"))
     if comparison is not None:
-        fig = response_figure(comparison, names)  # laid out by tight_layout: no second (bbox) layout pass
-        written.append(save_figure(fig, out / "response.png", dpi=110))
-        plt.close(fig)
+        written.append(save_figure(response_figure(comparison, names), out / "response.png", dpi=110))
         images.append(("response.png", f"{comparison.scenario.kind} response: open loop, design, reference"))
     paras = narrative(plant, result, comparison)
     c = result.controller
-    title = f"HIGS design for {plant.name}"
-    md = [f"# {title}", "", f"**{result.guarantee_text}**", "",
-          f"Controller `{c.type}`: k_h = [{', '.join(f'{k:.6g}' for k in c.k_h)}], "
-          f"omega_h = [{', '.join(f'{w:.6g}' for w in c.omega_h)}] rad/s", ""]
+    md = [f"# HIGS design for {md_text(plant.name)}", "", f"**{result.guarantee_text}**", "",
+          f"Controller `{c.type}`: k\\_h = [{', '.join(f'{k:.6g}' for k in c.k_h)}], "
+          f"omega\\_h = [{', '.join(f'{w:.6g}' for w in c.omega_h)}] rad/s", ""]
     for head, text in paras:
         md += [f"## {head}", "", text, ""]
     table = _table(comparison) if comparison is not None else None
     if table:
-        md += ["## Responses", "", "| " + " | ".join(table[0]) + " |", "|" + "---|" * len(table[0])]
-        md += ["| " + " | ".join(r) + " |" for r in table[1:]] + [""]
+        md += ["## Responses", ""] + md_table(table[0], table[1:], "llrrrrr") + [""]
     for fname, cap in images:
         md += [f"![{cap}]({fname})", ""]
-    written.append(write_text(out / "report.md", "\n".join(md)))
-    written.append(write_text(out / "report.html", _html(title, result, paras, table, out, images)))
+    written += write_report_pages(out, "\n".join(md))
     data = result.to_dict()
     if comparison is not None:
         data["comparison"] = comparison.to_dict()
     written.append(write_json(out / "design.json", data))
     return written
-
-
-def _bold(text: str) -> str:
-    parts = text.split("**")
-    return "".join(f"<b>{p}</b>" if i % 2 else p for i, p in enumerate(parts))
-
-
-def _html(title: str, result: Any, paras, table, out: Path, images) -> str:
-    esc = html.escape
-    color = {"theorem": "#1a7f37", "nearby_plant": "#9a6700", "none": "#cf222e", "data_only": "#cf222e",
-             "fitted_model": "#9a6700"}.get(result.guarantee.split("+")[0], "#cf222e")
-    c = result.controller
-    body = [f"<h1>{esc(title)}</h1>", f'<p style="color:{color};font-weight:bold">{esc(result.guarantee_text)}</p>',
-            f"<p>Controller <code>{esc(c.type)}</code>: k_h = [{esc(', '.join(f'{k:.6g}' for k in c.k_h))}], "
-            f"omega_h = [{esc(', '.join(f'{w:.6g}' for w in c.omega_h))}] rad/s</p>"]
-    for head, text in paras:
-        if text.startswith("- "):
-            items = "".join(f"<li>{esc(line[2:])}</li>" for line in text.splitlines())
-            body += [f"<h2>{esc(head)}</h2>", f"<ul>{items}</ul>"]
-        else:
-            body += [f"<h2>{esc(head)}</h2>", f"<p>{_bold(esc(text))}</p>"]
-    if table:
-        body.append("<h2>Responses</h2><table><tr>" + "".join(f"<th>{esc(h)}</th>" for h in table[0]) + "</tr>")
-        body += ["<tr>" + "".join(f"<td>{esc(v)}</td>" for v in r) + "</tr>" for r in table[1:]]
-        body.append("</table>")
-    for fname, cap in images:
-        data = base64.b64encode((out / fname).read_bytes()).decode("ascii")
-        body.append(f'<figure><img alt="{esc(cap)}" src="data:image/png;base64,{data}">'
-                    f"<figcaption>{esc(cap)}</figcaption></figure>")
-    css = ("body{font-family:system-ui,sans-serif;max-width:1100px;margin:2em auto;line-height:1.45;padding:0 1em}"
-           "table{border-collapse:collapse}td,th{border:1px solid #ccc;padding:3px 8px;text-align:right}"
-           "img{max-width:100%}code{background:#f3f3f3;padding:1px 4px}")
-    return (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{esc(title)}</title><style>{css}</style>"
-            f"</head><body>{''.join(body)}</body></html>\n")

@@ -1,22 +1,14 @@
-"""Plots and reports for `higs df` and `higs freq` (report.md + self-contained report.html)."""
+"""Plots and reports for `higs df` and `higs freq` (report.md + report.html in the shared page frame)."""
 
 from __future__ import annotations
 
-import base64
-import html
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+from higs_cli.report.figures import save_figure, subplots, suptitle, title
+from higs_cli.report.html_page import md_table, md_text, write_report_pages
 
 
 def _db(x: np.ndarray) -> np.ndarray:
@@ -33,7 +25,6 @@ def df_figure(result: Any):
     """Magnitude and phase of the HIGS DF against the linear integrator and the Clegg limit."""
     from higs_cli.freq.element import CLEGG_MAGNITUDE, CLEGG_PHASE_DEG, describing_function
 
-    plt = _plt()
     w_req = np.asarray(result.frequency_rad_s, float)
     lo, hi = w_req.min(), w_req.max()
     if hi / lo < 10:
@@ -42,7 +33,7 @@ def df_figure(result: Any):
     k, wh = result.k_h, result.omega_h
     D = describing_function(k, wh, w)
     f = w / (2 * np.pi)
-    fig, (am, ap) = plt.subplots(2, 1, sharex=True, figsize=(7, 6))
+    fig, (am, ap) = subplots(2, 1, sharex=True, figsize=(7, 6))
     am.semilogx(f, _db(D), label="HIGS describing function")
     am.semilogx(f, _db(wh / w), "--", label="linear integrator ω_h/(jω)")
     am.semilogx(f, _db(CLEGG_MAGNITUDE * wh / w), ":", label="Clegg limit 1.62 ω_h/ω")
@@ -62,24 +53,16 @@ def df_figure(result: Any):
     am.set_ylabel("magnitude [dB]")
     ap.set_ylabel("phase [deg]")
     ap.set_xlabel("frequency [Hz]")
-    am.set_title(f"HIGS DF, k_h = {k:g}, omega_h = {wh:g} rad/s")
+    title(am, f"HIGS DF, k_h = {k:g}, omega_h = {wh:g} rad/s ({wh / (2 * np.pi):.4g} Hz)")
     am.legend(fontsize=8)
     ap.legend(fontsize=8)
     for ax in (am, ap):
         ax.grid(True, which="both", alpha=0.3)
-    fig.tight_layout()
     return fig
 
 
 def write_df_plot(result: Any, path: str | Path) -> Path:
-    from higs_cli.io.atomic import save_figure
-
-    plt = _plt()
-    fig = df_figure(result)
-    try:
-        return save_figure(fig, path, dpi=120)
-    finally:
-        plt.close(fig)
+    return save_figure(df_figure(result), path, dpi=120)
 
 
 # ------------------------------------------------------------------ higs freq
@@ -88,10 +71,9 @@ CONTROLLER_NAMES = {"higs": "single-HIGS", "multi_higs": "multi-HIGS", "cascade_
 
 def bode_figure(result: Any, channels: list[int] | None = None):
     """Open vs DF closed loop for the diagonal channels, one column per channel (as in the paper)."""
-    plt = _plt()
     names = result.channels
     chans = list(range(len(names))) if channels is None else channels
-    fig, axes = plt.subplots(2, len(chans), sharex="col", figsize=(5.2 * len(chans), 6), squeeze=False)
+    fig, axes = subplots(2, len(chans), sharex="col", figsize=(max(6.4, 5.2 * len(chans)), 6), squeeze=False)
     styles = {"model": "-", "frd": "."}
     for col, i in enumerate(chans):
         am, ap = axes[0, col], axes[1, col]
@@ -103,7 +85,7 @@ def bode_figure(result: Any, channels: list[int] | None = None):
             am.semilogx(f, _db(r.closed_loop[:, i, i]), ls, color="C3", ms=ms, label=f"closed loop, DF ({r.source})")
             ap.semilogx(f, _phase(r.open_loop[:, i, i]), ls, color="C0", ms=ms)
             ap.semilogx(f, _phase(r.closed_loop[:, i, i]), ls, color="C3", ms=ms)
-        am.set_title(f"{names[i]} -> {names[i]}")
+        title(am, f"{names[i]} -> {names[i]}")
         am.set_ylabel("magnitude [dB]")
         ap.set_ylabel("phase [deg]")
         ap.set_xlabel("frequency [Hz]")
@@ -111,17 +93,15 @@ def bode_figure(result: Any, channels: list[int] | None = None):
         for ax in (am, ap):
             ax.grid(True, which="both", alpha=0.3)
     kind = CONTROLLER_NAMES.get(result.controller.get("type"), "HIGS")
-    fig.suptitle(f"{result.plant}: open loop vs {kind} closed loop ({result.df_kind})", fontsize=10)
-    fig.tight_layout()
+    suptitle(fig, f"{result.plant}: open loop vs {kind} closed loop ({result.df_kind})")
     return fig
 
 
 def offdiag_figure(result: Any):
     """Magnitude of the off-diagonal (cross-coupling) entries, open vs DF closed loop."""
-    plt = _plt()
     p = len(result.channels)
     pairs = [(i, j) for i in range(p) for j in range(p) if i != j]
-    fig, axes = plt.subplots(1, len(pairs), figsize=(5.2 * len(pairs), 3.4), squeeze=False)
+    fig, axes = subplots(1, len(pairs), figsize=(max(6.4, 5.2 * len(pairs)), 3.6), squeeze=False)
     for col, (i, j) in enumerate(pairs):
         ax = axes[0, col]
         for r in result.responses:
@@ -129,12 +109,14 @@ def offdiag_figure(result: Any):
             ls = "-" if r.source == "model" else "."
             ax.semilogx(f, _db(r.open_loop[:, i, j]), ls, color="C0", ms=2, label=f"open loop ({r.source})")
             ax.semilogx(f, _db(r.closed_loop[:, i, j]), ls, color="C3", ms=2, label=f"closed loop ({r.source})")
-        ax.set_title(f"{result.channels[j]} -> {result.channels[i]}")
+        if not any(np.any(np.abs(r.open_loop[:, i, j]) > 0) or np.any(np.abs(r.closed_loop[:, i, j]) > 0)
+                   for r in result.responses):
+            ax.text(0.5, 0.5, "zero at every frequency (decoupled)", transform=ax.transAxes, ha="center")
+        title(ax, f"{result.channels[j]} -> {result.channels[i]}")
         ax.set_xlabel("frequency [Hz]")
         ax.set_ylabel("magnitude [dB]")
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=8)
-    fig.tight_layout()
     return fig
 
 
@@ -144,8 +126,7 @@ def eigenloci_figure(result: Any):
     The loci of a resonant plant are large circles; the distance to 1 that the check reports is
     invisible at that scale, so the right panel shows 1 with the clearance circle and the closest point.
     """
-    plt = _plt()
-    fig, axes = plt.subplots(1, 2, figsize=(11, 5))
+    fig, axes = subplots(1, 2, figsize=(11, 5))
     e0 = min((r.eigenloci for r in result.responses), key=lambda e: e.min_distance)
     half = max(4.0 * e0.min_distance, 3.0 * e0.clearance, 0.5)
     for k, ax in enumerate(axes):
@@ -167,97 +148,64 @@ def eigenloci_figure(result: Any):
                  label=f"clearance {e0.clearance:g}")
     axes[1].set_xlim(1 - half, 1 + half)
     axes[1].set_ylim(-half, half)
-    axes[0].set_title("eigenloci of G(jw) D(jw), positive feedback", fontsize=10)
-    axes[1].set_title("zoom on the critical point 1", fontsize=10)
+    title(axes[0], "eigenloci of G(jw) D(jw), positive feedback")
+    title(axes[1], "zoom on the critical point 1")
     axes[0].legend(fontsize=8, loc="best")
     axes[1].legend(fontsize=8, loc="best")
-    fig.tight_layout()
     return fig
 
 
 def peak_lines(result: Any) -> list[str]:
     """Markdown table of the resonance peaks and the eigenloci check."""
-    lines = ["| source | channel | open-loop peak | closed-loop peak | reduction | lowest-frequency gain, open / closed |",
-             "|---|---|---|---|---|---|"]
-    for r in result.responses:
-        for p in r.peaks:
-            lines.append(f"| {r.source} | {p.channel} | {p.open_loop_peak_db:.2f} dB at {p.open_loop_peak_hz:.1f} Hz "
-                         f"| {p.closed_loop_peak_db:.2f} dB at {p.closed_loop_peak_hz:.1f} Hz "
-                         f"| {p.reduction_db:.2f} dB | {p.open_loop_dc_db:.2f} / {p.closed_loop_dc_db:.2f} dB |")
+    rows = [[r.source, md_text(p.channel), f"{p.open_loop_peak_db:.2f} dB at {p.open_loop_peak_hz:.1f} Hz",
+             f"{p.closed_loop_peak_db:.2f} dB at {p.closed_loop_peak_hz:.1f} Hz", f"{p.reduction_db:.2f} dB",
+             f"{p.open_loop_dc_db:.2f} / {p.closed_loop_dc_db:.2f} dB"] for r in result.responses for p in r.peaks]
+    lines = md_table(["source", "channel", "open-loop peak", "closed-loop peak", "reduction",
+                      "lowest-frequency gain, open / closed"], rows, "llrrrr")
     lines.append("")
     for r in result.responses:
         e = r.eigenloci
         verdict = "clear" if e.passed else ("encirclement count unverified (grid too coarse), not shown clear"
                                             if not getattr(e, "winding_verified", True) else "NOT clear")
-        lines.append(f"- Eigenloci ({r.source}): min |1 - lambda| = {e.min_distance:.4f} at {e.at_hz:.1f} Hz "
+        lines.append(f"- Eigenloci ({r.source}): min \\|1 - lambda\\| = {e.min_distance:.4f} at {e.at_hz:.1f} Hz "
                      f"(lambda = {e.eigenvalue.real:.4f}{e.eigenvalue.imag:+.4f}j): {verdict} of 1 "
                      f"(clearance {e.clearance:g}); det(I - G D) net turns over the grid {e.net_turns:+.3f} "
                      f"(largest step {e.max_phase_step_deg:.1f} deg).")
     return lines
 
 
+CAPTIONS = {"bode.png": "Open loop vs describing-function closed loop, diagonal channels",
+            "bode_offdiag.png": "Cross-coupling entries, open vs closed loop",
+            "eigenloci.png": "Eigenvalue loci of G(jw) D(jw) and the critical point 1"}
+
+
 def write_freq_report(result: Any, out_dir: str | Path) -> dict[str, Path]:
     """Write bode.png (+ per channel, off-diagonal, eigenloci), report.md and report.html to ``out_dir``."""
-    from higs_cli.io.atomic import save_figure, write_text
-
-    plt = _plt()
     out = Path(out_dir)
     figs: dict[str, Any] = {"bode.png": bode_figure(result)}
     from higs_cli.io.names import unique_slugs
 
+    captions = dict(CAPTIONS)
     for i, name in enumerate(unique_slugs(["offdiag", *result.channels], "channel")[1:]):
         if len(result.channels) > 1:  # names from the file become safe, unique file-name parts
             figs[f"bode_{name}.png"] = bode_figure(result, [i])
+            captions[f"bode_{name}.png"] = f"Channel {md_text(result.channels[i])}"
     if len(result.channels) > 1:
         figs["bode_offdiag.png"] = offdiag_figure(result)
     figs["eigenloci.png"] = eigenloci_figure(result)
-    paths: dict[str, Path] = {}
-    pngs: dict[str, bytes] = {}
-    for name, fig in figs.items():
-        try:
-            paths[name] = save_figure(fig, out / name, dpi=110)
-            pngs[name] = paths[name].read_bytes()
-        finally:
-            plt.close(fig)
+    paths = {name: save_figure(fig, out / name, dpi=110) for name, fig in figs.items()}
     ctrl = result.controller
-    head = [f"# Frequency response: {result.plant}", "",
-            f"Controller: {ctrl['type']}, k_h = {ctrl['k_h']}, omega_h = {ctrl['omega_h']} rad/s; "
-            f"describing function of the {result.df_kind}.",
-            "Closed loop: positive feedback, y = (I - G(jw) D(jw))^-1 G(jw) d, d at the plant input.", ""]
-    tail = ["", *(f"Note: {t}." for t in getattr(result, "omitted", ())), f"Note: {result.note}.", ""]
-    md = head + ["![open vs closed loop](bode.png)", ""] + peak_lines(result) + \
-        [""] + [f"![{n}]({n})" for n in figs if n != "bode.png"] + tail
-    paths["report.md"] = write_text(out / "report.md", "\n".join(md) + "\n")
-    body = [f"<h1>{html.escape(head[0][2:])}</h1>"] + [f"<p>{html.escape(s)}</p>" for s in head[2:4]]
-    body.append(_img(pngs["bode.png"], "open vs closed loop"))
-    body.append(_html_table(result))
-    body += [f"<p>{html.escape(s[2:])}</p>" for s in peak_lines(result) if s.startswith("- ")]
-    body += [_img(pngs[n], n) for n in figs if n != "bode.png"]
-    body += [f"<p><em>Note: {html.escape(t)}.</em></p>" for t in getattr(result, "omitted", ())]
-    body.append(f"<p><em>Note: {html.escape(result.note)}.</em></p>")
-    page = ("<!DOCTYPE html><html><head><meta charset='utf-8'><title>higs freq</title><style>"
-            "body{font-family:sans-serif;max-width:1100px;margin:auto}table{border-collapse:collapse}"
-            "td,th{border:1px solid #999;padding:3px 8px;text-align:right}</style></head><body>"
-            + "\n".join(body) + "</body></html>\n")
-    paths["report.html"] = write_text(out / "report.html", page)
+    md = [f"# Frequency response: {md_text(result.plant)}", "",
+          f"Controller: {md_text(ctrl['type'])}, k\\_h = {md_text(ctrl['k_h'])}, omega\\_h = {md_text(ctrl['omega_h'])} "
+          f"rad/s; describing function of the {result.df_kind}.", "",
+          "Closed loop: positive feedback, y = (I - G(jw) D(jw))^-1 G(jw) d, d at the plant input.", "",
+          f"![{captions['bode.png']}](bode.png)", ""] + peak_lines(result) + [""]
+    for n in figs:
+        if n != "bode.png":
+            md += [f"![{captions[n]}]({n})", ""]
+    md += [f"Note: {md_text(t)}." + "\n" for t in getattr(result, "omitted", ())] + [f"Note: {md_text(result.note)}."]
+    paths.update(zip(("report.md", "report.html"), write_report_pages(out, "\n".join(md))))
     return paths
-
-
-def _img(png: bytes, alt: str) -> str:
-    return f"<p><img alt='{html.escape(alt)}' style='max-width:100%' src='data:image/png;base64," \
-           f"{base64.b64encode(png).decode('ascii')}'/></p>"
-
-
-def _html_table(result: Any) -> str:
-    rows = ["<table><tr><th>source</th><th>channel</th><th>open-loop peak</th><th>closed-loop peak</th>"
-            "<th>reduction</th><th>lowest-frequency gain, open / closed</th></tr>"]
-    for r in result.responses:
-        for p in r.peaks:
-            rows.append(f"<tr><td>{r.source}</td><td>{html.escape(p.channel)}</td>"
-                        f"<td>{p.open_loop_peak_db:.2f} dB at {p.open_loop_peak_hz:.1f} Hz</td>"
-                        f"<td>{p.closed_loop_peak_db:.2f} dB at {p.closed_loop_peak_hz:.1f} Hz</td>"
-                        f"<td>{p.reduction_db:.2f} dB</td><td>{p.open_loop_dc_db:.2f} / {p.closed_loop_dc_db:.2f} dB</td></tr>")
-    return "".join(rows) + "</table>"
 
 
 # ------------------------------------------------------------------ higs freq PLANT (no controller)
@@ -276,10 +224,9 @@ def open_loop_peaks(responses, names) -> list[dict[str, Any]]:
 
 def open_loop_figure(plant_name: str, names, responses):
     """Bode plot of every entry G_ij of the plant (model and/or measured data), frequency in Hz."""
-    plt = _plt()
     p = len(names)
     m = responses[0][2].shape[2]
-    fig, axes = plt.subplots(2, m, sharex="col", figsize=(5.2 * m, 6), squeeze=False)
+    fig, axes = subplots(2, m, sharex="col", figsize=(max(6.4, 5.2 * m), 6), squeeze=False)
     for j in range(m):
         am, ap = axes[0, j], axes[1, j]
         for source, w, G in responses:
@@ -289,46 +236,27 @@ def open_loop_figure(plant_name: str, names, responses):
                 lab = f"{names[i]} <- input {j + 1} ({source})"
                 am.semilogx(f, _db(G[:, i, j]), ls, ms=2, label=lab)
                 ap.semilogx(f, _phase(G[:, i, j]), ls, ms=2)
-        am.set_title(f"from input {j + 1}", fontsize=10)
+        title(am, f"from input {j + 1}")
         am.set_ylabel("magnitude [dB]")
         ap.set_ylabel("phase [deg]")
         ap.set_xlabel("frequency [Hz]")
         am.legend(fontsize=8)
         for ax in (am, ap):
             ax.grid(True, which="both", alpha=0.3)
-    fig.suptitle(f"{plant_name}: open-loop frequency response G(jw)", fontsize=10)
-    fig.tight_layout()
+    suptitle(fig, f"{plant_name}: open-loop frequency response G(jw)")
     return fig
 
 
 def write_open_loop_report(plant_name: str, names, responses, out_dir: str | Path) -> dict[str, Path]:
     """Write bode.png, report.md and report.html for the plant alone (``higs freq PLANT``)."""
-    from higs_cli.io.atomic import save_figure, write_text
     from higs_cli.report.numbers import fixed
 
-    plt = _plt()
     out = Path(out_dir)
-    fig = open_loop_figure(plant_name, names, responses)
-    try:
-        paths = {"bode.png": save_figure(fig, out / "bode.png", dpi=110)}
-    finally:
-        plt.close(fig)
-    rows = open_loop_peaks(responses, names)
-    md = [f"# Open-loop frequency response: {plant_name}", "", "No controller given: the plant alone.", "",
-          "![open loop](bode.png)", "", "| source | channel | peak [dB] | at [Hz] | lowest-frequency gain [dB] | at [Hz] |",
-          "|---|---|---|---|---|---|"]
-    md += [f"| {r['source']} | {r['channel']} | {fixed(r['peak_db'], 2)} | {fixed(r['peak_hz'], 1)} | "
-           f"{fixed(r['low_f_db'], 2)} | {fixed(r['low_f_hz'], 3)} |" for r in rows]
-    paths["report.md"] = write_text(out / "report.md", "\n".join(md) + "\n")
-    body = [f"<h1>{html.escape(md[0][2:])}</h1><p>No controller given: the plant alone.</p>",
-            _img(paths["bode.png"].read_bytes(), "open loop"), "<table><tr><th>source</th><th>channel</th>"
-            "<th>peak [dB]</th><th>at [Hz]</th><th>lowest-frequency gain [dB]</th><th>at [Hz]</th></tr>"]
-    body += [f"<tr><td>{r['source']}</td><td>{html.escape(r['channel'])}</td><td>{fixed(r['peak_db'], 2)}</td>"
-             f"<td>{fixed(r['peak_hz'], 1)}</td><td>{fixed(r['low_f_db'], 2)}</td><td>{fixed(r['low_f_hz'], 3)}</td></tr>"
-             for r in rows]
-    page = ("<!DOCTYPE html><html><head><meta charset='utf-8'><title>higs freq</title><style>"
-            "body{font-family:sans-serif;max-width:1100px;margin:auto}table{border-collapse:collapse}"
-            "td,th{border:1px solid #999;padding:3px 8px;text-align:right}</style></head><body>"
-            + "\n".join(body) + "</table></body></html>\n")
-    paths["report.html"] = write_text(out / "report.html", page)
+    paths = {"bode.png": save_figure(open_loop_figure(plant_name, names, responses), out / "bode.png", dpi=110)}
+    rows = [[r["source"], md_text(r["channel"]), fixed(r["peak_db"], 2), fixed(r["peak_hz"], 1), fixed(r["low_f_db"], 2),
+             fixed(r["low_f_hz"], 3)] for r in open_loop_peaks(responses, names)]
+    md = [f"# Open-loop frequency response: {md_text(plant_name)}", "", "No controller given: the plant alone.", "",
+          "![Open-loop Bode plot of every entry of G](bode.png)", ""]
+    md += md_table(["source", "channel", "peak [dB]", "at [Hz]", "lowest-frequency gain [dB]", "at [Hz]"], rows, "llrrrr")
+    paths.update(zip(("report.md", "report.html"), write_report_pages(out, "\n".join(md))))
     return paths

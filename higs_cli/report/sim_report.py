@@ -1,4 +1,4 @@
-"""Rendering of simulation results: time-series files, metrics table, response plot."""
+"""Rendering of simulation results: time-series files, metrics table, response plot, report.md/html."""
 
 from __future__ import annotations
 
@@ -36,7 +36,8 @@ def timeseries_parts(result: Any, input_names, output_names) -> tuple[list[str],
 
 
 def write_timeseries(path: Path, result: Any, input_names, output_names, fmt: str) -> Path:
-    from higs_cli.io.atomic import write_bytes
+    """The time series as ``.npz`` or as ``.csv`` written by the csv module (names quoted)."""
+    from higs_cli.io.atomic import write_bytes, write_chunks
 
     cols, data = timeseries_parts(result, input_names, output_names)
     if not all(np.all(np.isfinite(d)) for d in data):  # the engine refuses diverged runs; never write NaN
@@ -45,15 +46,17 @@ def write_timeseries(path: Path, result: Any, input_names, output_names, fmt: st
         buf = io.BytesIO()
         np.savez_compressed(buf, **{c: d for c, d in zip(cols, data)})
         return write_bytes(path.with_suffix(".npz"), buf.getvalue())
-    from higs_cli.io.atomic import write_chunks
     from higs_cli.io.names import csv_line
 
     def chunks():  # streamed: the text of a long run is never held whole in memory
-        # names are quoted by the csv module: a comma in a name stays in its cell
-        yield csv_line(cols).encode("utf-8")
+        import csv
+
+        yield csv_line(cols).encode("utf-8")  # a comma or quote in a name stays in its cell, one line per row
+        row = ",".join(["%.10g"] * len(cols))  # 10 digits; a number never needs quoting
         for a in range(0, data[0].size, 50_000):
             buf = io.StringIO()
-            np.savetxt(buf, np.column_stack([d[a:a + 50_000] for d in data]), delimiter=",", fmt="%.10g")
+            block = np.column_stack([d[a:a + 50_000] for d in data]).tolist()
+            csv.writer(buf, lineterminator="\n").writerows((row % tuple(r)).split(",") for r in block)
             yield buf.getvalue().encode("utf-8")
 
     return write_chunks(path.with_suffix(".csv"), chunks())
@@ -92,18 +95,23 @@ def zoom_window(result: Any, i: int) -> tuple[float, float, float | None]:
     return float(edge - 0.05 * (t1 - edge)), float(t1), float(edge)
 
 
+def settling_text(m: Any, digits: int = 3) -> str:
+    """Worst 2 % settling of an output's metrics in ms, or ``not settled`` (never the segment length)."""
+    from higs_cli.report.numbers import num
+
+    if m.settling_time_s is None:
+        return "-"
+    return "not settled" if m.settled is False else f"{num(m.settling_time_s * 1e3, digits)} ms"
+
+
 def response_figure(result: Any, output_names):
     """Open vs closed loop per output: the full run, and a zoom on the worst-settling edge."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    from higs_cli.report.figures import subplots, suptitle, title
     from higs_cli.report.numbers import num
 
     ol, cl = result.open_loop, result.closed_loop
     p = cl.y.shape[1]
-    fig, axes = plt.subplots(p, 2, figsize=(11, 2.8 * p + 0.6), squeeze=False)
+    fig, axes = subplots(p, 2, figsize=(11, 2.8 * p + 0.9), squeeze=False)
     for i in range(p):
         z0, z1, edge = zoom_window(result, i)
         for j, (lo, hi) in enumerate(((cl.t[0], cl.t[-1]), (z0, z1))):
@@ -113,39 +121,34 @@ def response_figure(result: Any, output_names):
             ax.plot(ol.t[ms] * 1e3, ol.y[ms, i], color="0.55", lw=0.9, label="open loop")
             ax.plot(cl.t[mc] * 1e3, cl.y[mc, i], color="C0", lw=1.1, label="closed loop (HIGS)")
             ax.set_xlabel("time [ms]")
-            ax.set_ylabel(f"output {output_names[i]} (plant units)")
+            ax.set_ylabel("output [plant units]")  # the name is in the row's title: a long one fits there
             ax.grid(alpha=0.3)
             if j == 1:
                 mo = result.metrics["open_loop"][i]
                 mcl = result.metrics["closed_loop"][i]
                 if edge is not None and mcl.settling_time_s is not None:
                     ax.axvline(edge * 1e3, color="k", lw=0.6, ls=":")
-                    ax.axvline((edge + mcl.settling_time_s) * 1e3, color="C0", lw=0.8, ls="--")
-                    ols = "-" if mo.settling_time_s is None else f"{num(mo.settling_time_s * 1e3, 3)} ms"
-                    ax.set_title(f"worst edge, t = {num(edge * 1e3, 4)} ms: 2 % settling "
-                                 f"{num(mcl.settling_time_s * 1e3, 3)} ms closed (dashed), {ols} open", fontsize=9)
+                    dashed = ""
+                    if mcl.settled is not False:
+                        ax.axvline((edge + mcl.settling_time_s) * 1e3, color="C0", lw=0.8, ls="--")
+                        dashed = " (dashed)"
+                    title(ax, f"worst edge, t = {num(edge * 1e3, 4)} ms: 2 % settling {settling_text(mcl)} closed"
+                          f"{dashed}, {settling_text(mo)} open", fontsize=9)
                 else:
-                    ax.set_title("zoom on the open-loop peak", fontsize=9)
+                    title(ax, "zoom on the open-loop peak", fontsize=9)
             else:
-                ax.set_title(f"output {output_names[i]}: full run", fontsize=9)
+                title(ax, f"output {output_names[i]}: full run", fontsize=9)
                 if i == 0:
                     ax.legend(fontsize=8, loc="best")
     eng = f"{result.engine} engine" + (f", {num(result.sample_rate_hz)} Hz" if result.sample_rate_hz else "")
-    fig.suptitle(f"{result.scenario.kind} response, {result.controller.type} ({eng})", fontsize=11)
-    fig.tight_layout()
+    suptitle(fig, f"{result.scenario.kind} response, {result.controller.type} ({eng})", fontsize=11)
     return fig
 
 
 def save_response_png(path: Path, result: Any, output_names) -> Path:
-    import matplotlib.pyplot as plt
+    from higs_cli.report.figures import save_figure
 
-    from higs_cli.io.atomic import save_figure
-
-    fig = response_figure(result, output_names)
-    try:
-        return save_figure(fig, path, dpi=110)
-    finally:
-        plt.close(fig)
+    return save_figure(response_figure(result, output_names), path, dpi=110)
 
 
 def metrics_table(result: Any):
@@ -174,7 +177,7 @@ def metrics_table(result: Any):
 
 def write_sim_report(folder: Path, result: Any, plant: Any, fmt: str = "csv", **context: Any) -> list[Path]:
     """Write report.md, report.html, response.png and the time series into ``folder``."""
-    from higs_cli.io.atomic import write_text
+    from higs_cli.report.html_page import md_table, md_text, write_report_pages
     from higs_cli.report.numbers import num
 
     folder = Path(folder)
@@ -183,63 +186,21 @@ def write_sim_report(folder: Path, result: Any, plant: Any, fmt: str = "csv", **
     rows = []
     for ol, cl in zip(result.metrics["open_loop"], result.metrics["closed_loop"]):
         for name, m in (("open", ol), ("closed", cl)):
-            st = "-" if m.settling_time_s is None else num(m.settling_time_s * 1e3, 4)
-            rows.append([m.output, name, num(m.peak), "-" if m.overshoot_pct is None else num(m.overshoot_pct, 3),
-                         st + ("" if m.settled in (None, True) else "+"), num(m.iae)])
-    head = ["output", "loop", "peak", "overshoot [%]", "worst 2 % settling [ms]", "IAE"]
+            rows.append([md_text(m.output) if name == "open" else "", name, num(m.peak),
+                         "-" if m.overshoot_pct is None else num(m.overshoot_pct, 3), settling_text(m, 4), num(m.iae)])
     eng = result.engine + (f", {num(result.sample_rate_hz)} Hz" if result.sample_rate_hz else "")
-    title = f"higs simulate: {plant.name}, {result.controller.type}, {result.scenario.kind} ({eng})"
-    lines = [f"# {title}", ""]
+    lines = [f"# higs simulate: {md_text(plant.name)}, {result.controller.type}, {result.scenario.kind} ({eng})", ""]
     for k in ("plant_file", "controller_file", "scenario_origin"):
         if context.get(k):
-            lines.append(f"- {k.replace('_', ' ')}: {context[k]}")
+            lines.append(f"- {k.replace('_', ' ')}: {md_text(context[k])}")
     sc = result.scenario.to_dict()
-    lines += ["- scenario: " + ", ".join(f"{k} {num(v) if isinstance(v, float) else v}" for k, v in sc.items()), "",
-              "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    lines += ["| " + " | ".join(r) + " |" for r in rows]
+    lines += ["- scenario: " + ", ".join(f"{k} {num(v) if isinstance(v, float) else md_text(v)}" for k, v in sc.items()),
+              ""]
+    lines += md_table(["output", "loop", "peak", "overshoot [%]", "worst 2 % settling", "IAE"], rows, "llrrrr")
     if result.dc_gain_change is not None:
         fac = ", ".join(f"{num(v, 3)}x" for v in result.dc_gain_change["factors"])
         lines += ["", f"DC gain w -> y in closed loop (positive feedback, gain mode): {fac} the open-loop value."]
-    lines += [""] + [f"note: {n}" for n in result.notes]
-    lines += ["", "![response](response.png)", "",
+    lines += [""] + [f"Note: {md_text(n)}" + "\n" for n in result.notes]
+    lines += ["![Open and closed loop, per output: the whole run and the worst-settling edge](response.png)", "",
               "Right panels: the edge with the worst closed-loop settling (dotted: the edge; dashed: settled).", ""]
-    md = "\n".join(lines)
-    written.append(write_text(folder / "report.md", md))
-    written.append(write_text(folder / "report.html", md_to_html(md, title)))
-    return written
-
-
-def md_to_html(md: str, title: str) -> str:
-    """A small self-contained HTML page from the report's Markdown (headings, lists, tables, images)."""
-    import html
-
-    esc = html.escape
-    body, table = [], []
-
-    def flush():
-        if table:
-            cells = [[c.strip() for c in r.strip("|").split("|")] for r in table if not set(r) <= set("|-: ")]
-            h = "".join(f"<th>{esc(c)}</th>" for c in cells[0])
-            rows = "".join("<tr>" + "".join(f"<td>{esc(c)}</td>" for c in r) + "</tr>" for r in cells[1:])
-            body.append(f"<table><tr>{h}</tr>{rows}</table>")
-            table.clear()
-
-    for line in md.splitlines():
-        if line.startswith("|"):
-            table.append(line)
-            continue
-        flush()
-        if line.startswith("# "):
-            body.append(f"<h1>{esc(line[2:])}</h1>")
-        elif line.startswith("- "):
-            body.append(f"<li>{esc(line[2:])}</li>")
-        elif line.startswith("!["):
-            src = line[line.index("(") + 1:line.rindex(")")]
-            body.append(f"<img src='{esc(src)}' style='max-width:100%'>")
-        elif line.strip():
-            body.append(f"<p>{esc(line)}</p>")
-    flush()
-    css = "body{font-family:sans-serif;max-width:1100px;margin:auto}td,th{border:1px solid #ccc;padding:2px 6px}" \
-          "table{border-collapse:collapse}td{text-align:right}"
-    return (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{esc(title)}</title><style>{css}</style>"
-            f"</head><body>{''.join(body)}</body></html>\n")
+    return written + write_report_pages(folder, "\n".join(lines))

@@ -62,7 +62,7 @@ def test_fit_writes_a_model_file_that_keeps_the_data(chain_frd_dir):
     G = freqresp(model.ss, model.frd.omega_rad_s)
     err = np.linalg.norm(G - model.frd.response, axis=(1, 2)) / np.linalg.norm(model.frd.response, axis=(1, 2))
     assert np.isclose(np.median(err), data["misfit"]["median_rel"], rtol=1e-9)
-    assert {"fit.md", "fit.html", "bode.png", "misfit.png"} <= {p.name for p in (d / "out/rep").iterdir()}
+    assert {"report.md", "report.html", "bode.png", "misfit.png"} <= {p.name for p in (d / "out/rep").iterdir()}
     _higs("certify", "out/model.yaml", "--json", "out/cert.json", cwd=d)
     agree = json.loads((d / "out/cert.json").read_text())["frd"]["model_agreement"]
     assert agree["median_rel_error"] < 0.03

@@ -10,7 +10,7 @@ import sys
 from hypothesis import given
 from hypothesis import strategies as st
 
-from higs_cli.io.names import csv_line, escape_figure_text, slug, terminal_text, unique_slugs
+from higs_cli.io.names import csv_line, slug, terminal_text, unique_slugs
 from tests.conftest import MEMS_FILE  # noqa: E402  (the installed package's bundled plant)
 
 MEMS = MEMS_FILE
@@ -42,21 +42,7 @@ def test_terminal_text_escapes_control_characters():
     assert terminal_text("a\x1b[31mb\nc") == "a\\x1b[31mb\\nc"
 
 
-def test_figure_text_is_never_mathtext():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots()
-    ax.plot([1, 2], [1, 2], label="$\\frac{$")  # broken math: would crash the renderer
-    ax.set_title("$x^2$ plant")
-    ax.legend()
-    escape_figure_text(fig)
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png")  # renders: no mathtext parse error
-    plt.close(fig)
-    assert ax.get_title() == r"\$x^2\$ plant"
+# figure text as typed (no mathtext): tests/report/test_plain_names.py
 
 
 def test_freq_report_with_hostile_output_names_writes_only_inside(tmp_path):

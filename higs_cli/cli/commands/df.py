@@ -122,7 +122,7 @@ def register(app: typer.Typer) -> None:
         check_output(json_path, what="--json file")  # a folder as output: one line before computing
         check_output(plot, what="--plot file")
         if plot is not None:  # refuse an image type matplotlib cannot write before computing anything
-            from higs_cli.io.atomic import image_suffixes
+            from higs_cli.report.figures import image_suffixes
 
             suffix = Path(plot).suffix.lstrip(".").lower() or "png"
             if suffix not in image_suffixes():

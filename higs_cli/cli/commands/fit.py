@@ -54,7 +54,7 @@ def register(app: typer.Typer) -> None:
                                            help="Write the fitted model as a plant file (frd block kept)."),
         json_path: Optional[Path] = typer.Option(None, "--json", metavar="PATH", help="Write the result as JSON."),
         report_dir: Optional[Path] = typer.Option(None, "--report", metavar="DIR",
-                                                  help="Write fit.md, fit.html and a Bode overlay to DIR."),
+                                                  help="Write report.md, report.html, bode.png and misfit.png to DIR."),
         feedthrough: bool = typer.Option(False, "--feedthrough", help="Also fit a symmetric constant D."),
         quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
     ) -> None:
@@ -153,4 +153,4 @@ def _summary(res, out, report_dir) -> None:
     if out is not None:
         con.print(f"model file: {escape(out)} (next: higs certify {escape(out)}; higs design {escape(out)})")
     if report_dir is not None:
-        con.print(f"report: {escape(report_dir)}/fit.md, {escape(report_dir)}/fit.html")
+        con.print(f"report: {escape(report_dir)}/report.md, {escape(report_dir)}/report.html")
