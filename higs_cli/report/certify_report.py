@@ -115,9 +115,9 @@ def _markdown(res: CertifyResult, images: list[Path]) -> str:
         lines += ["", "## G(0)", ""] + md_matrix("G(0)", np.real_if_close(np.asarray(res.dc_gain)))
     if res.certificate is not None:
         c = res.certificate
-        lines += ["", "## Certificate", "", f"form {md_text(c.form)}, verified {c.verified}: eig Y in [{c.min_eig_Y:.3g}, "
-                  f"{c.max_eig_Y:.3g}], max eig(AY+YA^T) = {c.max_eig_lyap:.3g}, \|\|B+AYC^T\|\|/\|\|B\|\| = "
-                  f"{c.rel_residual:.3g}"]
+        lines += ["", "## Certificate", "", md_text(f"form {c.form}, verified {c.verified}: eig Y in [{c.min_eig_Y:.3g}, "
+                                                    f"{c.max_eig_Y:.3g}], max eig(AY+YA^T) = {c.max_eig_lyap:.3g}, "
+                                                    f"||B+AYC^T||/||B|| = {c.rel_residual:.3g}")]
     if res.nearby is not None:
         lines += ["", "## Nearby NI plant", "", md_text(res.nearby_detail), "", "B of the nearby plant:", ""]
         lines += md_matrix("B", res.nearby.B) + ["", "C of the nearby plant:", ""] + md_matrix("C", res.nearby.C)
