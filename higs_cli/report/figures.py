@@ -76,6 +76,11 @@ def plain_text(fig: Any) -> None:
     Titles, axis labels, legend entries and titles, colorbar labels, annotations and figure texts
     get ``parse_math=False`` (control characters other than newline shown escaped); tick labels made by the axis formatters keep their own mathtext (the
     log axes' ``10^k``), and tick labels given as fixed strings (names) have their ``$`` escaped.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        Changed in place; call it before the figure is first drawn (:func:`save_figure` does).
     """
     from matplotlib.text import Text
     from matplotlib.ticker import FixedFormatter
@@ -101,7 +106,27 @@ def plain_text(fig: Any) -> None:
 
 
 def save_figure(fig: Any, path: str | os.PathLike, **kwargs: Any) -> Path:
-    """Save ``fig`` atomically (rendered to memory, then renamed) after :func:`plain_text`, and close it."""
+    """Save ``fig`` atomically (rendered to memory, then renamed) after :func:`plain_text`, and close it.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure; closed afterwards, also on error.
+    path : str or os.PathLike
+        The image file; its suffix picks the format (``.png`` when there is none).
+    **kwargs
+        Passed to ``Figure.savefig`` (``dpi``).
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Raises
+    ------
+    higs_cli.errors.InputError
+        ``path`` names a format matplotlib cannot write, or the file cannot be written.
+    """
     from higs_cli.io.atomic import write_bytes
 
     try:

@@ -33,12 +33,17 @@ _MD_LEAD = re.compile(r"^(\s*)([-+=]|\d+[.)])")  # a list item or heading rule w
 
 
 def md_text(text: object) -> str:
-    """``text`` (a name from a file, a message) as Markdown that renders exactly as typed.
+    r"""``text`` (a name from a file, a message) as Markdown that renders exactly as typed.
 
     The characters CommonMark reads as inline markup, links, raw HTML or entities are
     backslash-escaped (so are a leading list or rule marker), and control characters (a newline in
     a name) are shown as escapes, so the text stays on its line (a heading, a table cell) and a
     ``|`` stays inside its cell.
+
+    Examples
+    --------
+    >>> md_text("a_b | *c* <b>")
+    'a\\_b \\| \\*c\\* \\<b\\>'
     """
     from higs_cli.io.names import terminal_text
 
@@ -107,7 +112,20 @@ def render_html(markdown: str, folder: str | Path) -> str:
 
 
 def write_report_pages(folder: str | Path, markdown: str) -> list[Path]:
-    """Write ``report.md`` and ``report.html`` (the same text, rendered) into ``folder``."""
+    """Write ``report.md`` and ``report.html`` (the same text, rendered) into ``folder``.
+
+    Parameters
+    ----------
+    folder : str or Path
+        The report folder; the PNGs the Markdown shows must already be there.
+    markdown : str
+        The report text (names escaped with :func:`md_text`).
+
+    Returns
+    -------
+    list of Path
+        The two files written.
+    """
     from higs_cli.io.atomic import write_text
 
     folder = Path(folder)

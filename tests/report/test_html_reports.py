@@ -63,7 +63,9 @@ NAMES = {"certify": PLANT_NAME, "certify-frd": FRD_NAME, "loop": SISO_NAME, "des
          "simulate": PLANT_NAME, "freq": PLANT_NAME, "freq-open": PLANT_NAME, "fit": DATA_FILE}
 
 
-def _chromium() -> str:
+@pytest.fixture(scope="session")
+def chromium() -> str:
+    """The browser (before the reports are made: a skip costs nothing)."""
     exe = shutil.which("chromium") or shutil.which("chromium-browser")
     if exe is None:
         if os.environ.get("CI"):
@@ -102,8 +104,8 @@ def screenshots(tmp_path_factory) -> Path:
 
 
 @pytest.mark.parametrize("key", sorted(k for k, c in CASES.items() if c.html))
-def test_report_opens_clean_in_chromium(reports, key, screenshots, tmp_path):
-    exe = _chromium()
+def test_report_opens_clean_in_chromium(chromium, reports, key, screenshots, tmp_path):
+    exe = chromium
     run = reports[key]
     assert run.returncode in (0, 1), run.stderr
     page = run.folder / "report.html"
