@@ -20,10 +20,9 @@ from typing import Any, Callable
 import numpy as np
 
 from higs_cli.plant import Plant
+from higs_cli.verdicts import NO_NI_PLANT, is_ni
 
 Step = Callable[[Plant, dict], dict]
-
-POSITIVE_VERDICTS = ("strictly_ni", "ni")
 
 
 class StepSkipped(Exception):
@@ -94,7 +93,7 @@ def step_certify(plant: Plant, context: dict) -> dict:
         out["certificate_max_eig_lyap_rel"] = _f(cert.max_eig_lyap / scale) if scale else _f(cert.max_eig_lyap)
     if getattr(res, "nearby_distance", None) is not None:
         out["nearby_distance_precision_units"] = _f(res.nearby_distance)
-    out["passed"] = verdict == expected if expected is not None else verdict in POSITIVE_VERDICTS
+    out["passed"] = verdict == expected if expected is not None else is_ni(verdict)
     return out
 
 
@@ -102,7 +101,7 @@ def step_certify(plant: Plant, context: dict) -> dict:
 def step_design(plant: Plant, context: dict) -> dict:
     """``higs_cli.design.design`` with default options: chosen K_h, omega_h, LMI margin."""
     cert = context.get("certify")
-    if cert is not None and str(cert.verdict) in ("not_ni", "undecided"):
+    if cert is not None and str(cert.verdict) in NO_NI_PLANT:
         raise StepSkipped(f"plant is not certified NI (certify verdict {cert.verdict}): no HIGS design")
     from higs_cli.design import DesignOptions, design
 

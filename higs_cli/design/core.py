@@ -22,6 +22,7 @@ from higs_cli.design.sweep import Progress, run_sweep
 from higs_cli.errors import ArgumentError, InputError, NegativeResult
 from higs_cli.lti import dc_gain
 from higs_cli.plant import Implementation, Plant
+from higs_cli.verdicts import NI_VERDICTS, NO_NI_PLANT, Guarantee, Verdict
 
 # Without a sample rate in the plant file the sweep still needs one (a stand-in for continuous
 # time, reported as such): this many samples per period of the fastest pole, and at least
@@ -55,19 +56,19 @@ def _dc_gain_or_refuse(ss, name: str) -> np.ndarray:
 
 def gatekeep(verdict: str, force: bool, plant: Plant, summary: str = "") -> tuple[str, list[str]]:
     """Guarantee label and warnings for a certify verdict; refuses ``not_ni`` unless forced."""
-    if verdict in ("ni", "strictly_ni"):
-        return "theorem", []
-    if verdict == "ni_within_precision":
-        return "nearby_plant", [
+    if verdict in NI_VERDICTS:
+        return Guarantee.THEOREM, []
+    if verdict == Verdict.NI_WITHIN_PRECISION:
+        return Guarantee.NEARBY_PLANT, [
             "certify: NI only within the printed precision; the stability guarantee holds for the nearby "
             "NI plant found inside the precision box, not for the model as printed"]
-    if verdict in ("not_ni", "undecided"):
+    if verdict in NO_NI_PLANT:
         if not force:
             why = f" ({summary})" if summary else ""
             raise NegativeResult(f"{plant.name}: certify verdict {verdict}{why}; design refused: the HIGS "
                                  "stability theorem needs an NI plant. The force option designs anyway, "
                                  "labeled 'no stability guarantee'")
-        return "none", ["NO STABILITY GUARANTEE: the plant is not certified NI (designed with force)"]
+        return Guarantee.NONE, ["NO STABILITY GUARANTEE: the plant is not certified NI (designed with force)"]
     raise NegativeResult(f"{plant.name}: unknown certify verdict {verdict!r}")
 
 
@@ -182,14 +183,14 @@ def design(plant: Plant, options: DesignOptions, *, certify_result: Any = None,
     timings["certify"] = time.perf_counter() - t0
     verdict = certify_result.verdict
     # not NI: the loop certificate (higs_cli.design.loop_guarantee) may still give a guarantee, decided after K_h
-    loop_first = verdict in ("not_ni", "undecided") and plant.ss is not None and not options.force
+    loop_first = verdict in NO_NI_PLANT and plant.ss is not None and not options.force
     if loop_first:
         from higs_cli.design.loop_guarantee import precheck
 
         precheck(plant, verdict, getattr(certify_result, "summary", ""))
     guarantee, warnings = gatekeep(verdict, options.force or loop_first, plant, getattr(certify_result, "summary", ""))
-    if plant.ss is None and guarantee == "theorem":  # data alone: NI on the measured band only
-        guarantee = "data_only"
+    if plant.ss is None and guarantee == Guarantee.THEOREM:  # data alone: NI on the measured band only
+        guarantee = Guarantee.DATA_ONLY
         warnings.append("FRD-only plant: no stability theorem applies to measured data alone; the design below "
                         "is a describing-function argument on the data (higs fit gives a model with a guarantee)")
     notes: list[str] = []
@@ -204,10 +205,10 @@ def design(plant: Plant, options: DesignOptions, *, certify_result: Any = None,
     G0 = np.atleast_2d(np.real(np.asarray(G0)).astype(float))
     nearby = getattr(certify_result, "nearby", None)
     nearby_G0 = _dc_gain_or_refuse(nearby, f"{plant.name} (nearby NI plant)") \
-        if (guarantee == "nearby_plant" and nearby is not None) else None
+        if (guarantee == Guarantee.NEARBY_PLANT and nearby is not None) else None
     if nearby_G0 is not None:
         notes.append("K_h meets the LMI for both the printed G(0) and the nearby NI plant's G(0)")
-    elif guarantee == "nearby_plant":
+    elif guarantee == Guarantee.NEARBY_PLANT:
         warnings.append("certify returned no nearby plant: K_h meets the LMI for the printed G(0) only")
 
     t0 = time.perf_counter()
@@ -277,7 +278,7 @@ def design(plant: Plant, options: DesignOptions, *, certify_result: Any = None,
                                                                            refuse=loop_first,
                                                                            allow_scale=not (options.force or
                                                                                             options.gains_fixed))
-        if guarantee.startswith("loop_"):
+        if guarantee in (Guarantee.LOOP_CONTINUOUS, Guarantee.LOOP_DISCRETE):
             warnings = [w for w in warnings if not w.startswith("NO STABILITY")]
         warnings += more_w
         notes += more_n

@@ -14,25 +14,26 @@ from typing import Any
 from higs_cli.controller import Controller
 from higs_cli.errors import NegativeResult
 from higs_cli.plant import Plant
+from higs_cli.verdicts import Guarantee, Verdict, join_guarantees
 
 LOOP_GUARANTEES = {
-    "loop_continuous": "asymptotic (exponential) stability for every omega_h guaranteed by the loop certificate "
+    Guarantee.LOOP_CONTINUOUS: "asymptotic (exponential) stability for every omega_h guaranteed by the loop certificate "
                        "(Z = T - TKG + sNG SPR, W = x'Px - u'NCx + u'NK^-1u/2 decreasing) for the plant model as "
                        "given, continuous HIGS loop",
-    "loop_discrete": "asymptotic (exponential) stability for every omega_h guaranteed by the loop certificate "
+    Guarantee.LOOP_DISCRETE: "asymptotic (exponential) stability for every omega_h guaranteed by the loop certificate "
                      "(sampled loop: W(z) = z'Pz decreasing at every sample, sector and discrete dissipation "
                      "S-procedure) for the plant model as given, sampled loop (exact ZOH, its sample rate and "
                      "delay, integrate-then-project)",
 }
-BOTH = {f"theorem+{k}": "two guarantees: asymptotic stability by the NI theorem (K_h^-1 - G(0) > 0 on a "
+BOTH = {join_guarantees(Guarantee.THEOREM, k): "two guarantees: asymptotic stability by the NI theorem (K_h^-1 - G(0) > 0 on a "
         "certified NI plant), and " + v for k, v in LOOP_GUARANTEES.items()}
-NEARBY = {f"nearby_plant+{k}": "two statements: the NI theorem for the nearby NI plant within the printed "
+NEARBY = {join_guarantees(Guarantee.NEARBY_PLANT, k): "two statements: the NI theorem for the nearby NI plant within the printed "
           "precision, and " + v for k, v in LOOP_GUARANTEES.items()}
 
 
 def loop_wanted(verdict: str, plant: Plant) -> bool:
     """The loop certificate is tried for every model-based design (it is the only guarantee for not_ni)."""
-    return plant.ss is not None and verdict in ("not_ni", "undecided", "ni_within_precision", "ni", "strictly_ni")
+    return plant.ss is not None and verdict in tuple(Verdict)
 
 
 def precheck(plant: Plant, verdict: str, summary: str = "") -> None:
@@ -81,7 +82,7 @@ def apply(plant: Plant, ctrl: Controller, guarantee: str, verdict: str, *, refus
                                  f"({exc.expected}): design refused") from None
         notes.append(f"loop certificate not applicable: {exc.expected}")
         return ctrl, guarantee, None, warnings, notes
-    key = f"loop_{engine}"
+    key = Guarantee.of_loop(engine)
     if not cert.certified and not allow_scale:
         notes.append(f"loop certificate ({engine}): the designed K_h is not certified ({cert.reason}); "
                      f"certified up to {cert.certified_gain_scale or 0:.4g} x K_h (forced design: K_h kept)")
@@ -110,7 +111,7 @@ def apply(plant: Plant, ctrl: Controller, guarantee: str, verdict: str, *, refus
     for b in cert.bands:
         notes.append(f"band {b.lo_rad_s:.4g}..{b.hi_rad_s:.4g} rad/s carried by the {b.carrier} multiplier "
                      f"({'sector / circle-criterion part' if b.carrier == 'tau' else 'HIGS dissipation part'})")
-    if guarantee in ("none",):
+    if guarantee == Guarantee.NONE:
         warnings[:] = [w for w in warnings if not w.startswith("NO STABILITY GUARANTEE")]
         return ctrl, key, cert, warnings, notes
     # an NI-based guarantee keeps its key; the loop certificate is the second statement, in the notes and

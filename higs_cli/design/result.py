@@ -16,33 +16,35 @@ from higs_cli.design.loop_guarantee import NEARBY as _LOOP_NEARBY
 from higs_cli.design.small_gain import NOTE as SMALL_GAIN_NOTE
 from higs_cli.design.small_gain import SmallGainBand
 from higs_cli.display import Display
+from higs_cli.verdicts import Guarantee, join_guarantees
 
 GUARANTEES = {
-    "theorem": "asymptotic stability guaranteed (K_h^-1 - G(0) > 0 on a certified NI plant)",
-    "nearby_plant": "stability guaranteed for the nearby NI plant within the printed precision, "
-                    "not for the model as printed",
-    "none": "no stability guarantee (plant not certified NI; designed with force)",
-    "data_only": "no stability guarantee: measured data alone support no stability theorem (they show NI "
-                 "on the measured band only, and say nothing about G(0) or beyond the band); fit an NI "
-                 "model (higs fit, or higs design --fit) for a guarantee on the model",
-    "fitted_model": "asymptotic stability guaranteed for the fitted NI model (K_h^-1 - G(0) > 0 on the "
-                    "certified model), not for the measured device: the model matches the data only "
-                    "to the reported misfit",
+    Guarantee.THEOREM: "asymptotic stability guaranteed (K_h^-1 - G(0) > 0 on a certified NI plant)",
+    Guarantee.NEARBY_PLANT: "stability guaranteed for the nearby NI plant within the printed precision, "
+                            "not for the model as printed",
+    Guarantee.NONE: "no stability guarantee (plant not certified NI; designed with force)",
+    Guarantee.DATA_ONLY: "no stability guarantee: measured data alone support no stability theorem (they show NI "
+                         "on the measured band only, and say nothing about G(0) or beyond the band); fit an NI "
+                         "model (higs fit, or higs design --fit) for a guarantee on the model",
+    Guarantee.FITTED_MODEL: "asymptotic stability guaranteed for the fitted NI model (K_h^-1 - G(0) > 0 on the "
+                            "certified model), not for the measured device: the model matches the data only "
+                            "to the reported misfit",
 }
 GUARANTEES.update(_LOOP)
 GUARANTEES.update(_LOOP_BOTH)
 GUARANTEES.update(_LOOP_NEARBY)
 # `higs design --fit` (higs_cli.fit.design_fit): the same statements, for the fitted model only
-GUARANTEES.update({f"fitted_model+{k}": "for the fitted NI model, not for the measured device (the model matches "
-                   "the data only to the reported misfit): " + v
-                   for k, v in list(GUARANTEES.items()) if k.startswith(("theorem+", "loop_"))})
+GUARANTEES.update({join_guarantees(Guarantee.FITTED_MODEL, k): "for the fitted NI model, not for the measured "
+                   "device (the model matches the data only to the reported misfit): " + v
+                   for k, v in {**_LOOP, **_LOOP_BOTH}.items()})
 
 
 def fitted_guarantee(key: str) -> str:
     """The guarantee key of a design on a fitted model: the same guarantee, stated for the model."""
-    if key == "theorem":
-        return "fitted_model"
-    return f"fitted_model+{key}" if f"fitted_model+{key}" in GUARANTEES else key
+    if key == Guarantee.THEOREM:
+        return Guarantee.FITTED_MODEL
+    fitted = join_guarantees(Guarantee.FITTED_MODEL, key)
+    return fitted if fitted in GUARANTEES else key
 
 
 @dataclass(frozen=True)

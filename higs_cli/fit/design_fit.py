@@ -7,6 +7,7 @@ from typing import Any, Callable
 
 from higs_cli.errors import InputError, NegativeResult
 from higs_cli.plant import Plant
+from higs_cli.verdicts import is_ni
 
 
 @dataclass(frozen=True)
@@ -69,7 +70,7 @@ def design_on_fit(plant: Plant, options: Any, *, fit_options: dict[str, Any] | N
     if plant.frd is None:
         raise InputError(plant.source_file or plant.name, "frd", "missing: designing on a fit needs measured data")
     fit = fit_frd(plant.frd, name=f"{plant.name}_fit", **(fit_options or {}))
-    if fit.certify.verdict not in ("ni", "strictly_ni"):
+    if not is_ni(fit.certify.verdict):
         raise NegativeResult(f"{plant.name}: the fitted model is certified {fit.certify.verdict}, not NI; "
                              "no design with a guarantee")
     model = Plant(name=fit.plant.name, ss=fit.plant.ss, description=fit.plant.description,

@@ -17,6 +17,7 @@ import numpy as np
 from higs_cli.errors import NegativeResult
 from higs_cli.fit.vf import VFResult, _real_form, split_poles
 from higs_cli.plant import StateSpace
+from higs_cli.verdicts import is_ni
 
 
 def _design(omega: np.ndarray, An: np.ndarray, Bn: np.ndarray) -> np.ndarray:
@@ -100,7 +101,7 @@ def recertify(An: np.ndarray, Bn: np.ndarray, U: np.ndarray, P: np.ndarray, D: n
     X = 0.5 * (X + X.T)
     ss = StateSpace(w0 * An, Bn, w0 * (U.T @ P), D)
     for k in range(rounds):
-        if certify(Plant(name="kyp", ss=ss)).verdict in ("ni", "strictly_ni"):
+        if is_ni(certify(Plant(name="kyp", ss=ss)).verdict):
             break
         t = 10.0 ** (k - 9) * np.linalg.norm(P, 2) / np.linalg.norm(X, 2)
         P = P + t * X

@@ -29,6 +29,7 @@ from higs_cli.io.yaml_fields import (
     require_mapping,
 )
 from higs_cli.plant import FrequencyData, Implementation, Plant, Precision, StateSpace
+from higs_cli.verdicts import Verdict
 
 MAX_STATES = 2000
 
@@ -37,7 +38,6 @@ PLANT_KEYS = ("name", "description", "source", "state_space", "transfer_function
 SS_KEYS = ("A", "B", "C", "D")
 FRD_KEYS = ("file", "frequency_unit")
 EXPECT_KEYS = ("verdict", "design")
-VERDICTS = ("strictly_ni", "ni", "ni_within_precision", "undecided", "not_ni")
 CONTROLLER_FILE_KEYS = ("name", "description", "controller", "implementation", "design")
 CONTROLLER_KEYS = ("type", "k_h", "omega_h")
 
@@ -129,8 +129,8 @@ def parse_plant(data: dict, src: str, base_dir: Path) -> Plant:
         e = require_mapping(data["expect"], src, "expect")
         check_keys(e, EXPECT_KEYS, src, "expect")
         if "verdict" in e:
-            if e["verdict"] not in VERDICTS:
-                raise InputError(src, "expect.verdict", f"expected one of {', '.join(VERDICTS)}, got {describe_value(e['verdict'])}")
+            if e["verdict"] not in tuple(Verdict):
+                raise InputError(src, "expect.verdict", f"expected one of {', '.join(Verdict)}, got {describe_value(e['verdict'])}")
             expect["verdict"] = e["verdict"]
         if "design" in e:  # batch: `designed` makes a design the step cannot apply to a failure, not a skip
             if e["design"] not in ("designed", "skipped"):

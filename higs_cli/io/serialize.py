@@ -35,4 +35,6 @@ def to_jsonable(obj: Any) -> Any:
         return x if math.isfinite(x) else None
     if isinstance(obj, (complex, np.complexfloating)):
         return {"re": to_jsonable(obj.real), "im": to_jsonable(obj.imag)}
+    if isinstance(obj, str):
+        return str(obj)  # a str enum (higs_cli.verdicts) as its plain value: YAML writers take no subclasses
     return obj

@@ -10,6 +10,7 @@ from higs_cli.loop.problem import LoopData, gain_mode_abscissa
 from higs_cli.loop.result import THEOREM, LoopCertificate
 from higs_cli.loop.storage import Storage
 from higs_cli.ni.result import Check
+from higs_cli.verdicts import LoopVerdict
 from higs_cli.plant import Plant
 
 REL = 1e-3
@@ -62,7 +63,7 @@ def continuous_certificate(plant: Plant, data: LoopData, k_h: np.ndarray, gain_r
         checks.append(Check("certified gain range along K_h", scale is not None and scale >= 1.0, scale,
                              f"largest c with c K_h certified (bisection, rel. {REL:g}); the gain-mode loop "
                              f"limits c < {cap:.6g}"))
-    verdict = "certified" if out.certified else "not_certified"
+    verdict = LoopVerdict.CERTIFIED if out.certified else LoopVerdict.NOT_CERTIFIED
     reason = out.reason if not out.certified else ""
     bands, P, tau, nu, storage = (), None, tuple(g.tau), tuple(g.nu_hat / w0), None
     if dec is not None and out.spr_ok:

@@ -10,6 +10,7 @@ from higs_cli.loop.problem import LoopData
 from higs_cli.loop.result import THEOREM, LoopCertificate
 from higs_cli.loop.storage import Storage
 from higs_cli.ni.result import Check
+from higs_cli.verdicts import LoopVerdict
 from higs_cli.plant import Implementation, Plant
 
 REL = 5e-3
@@ -49,7 +50,7 @@ def discrete_certificate(plant: Plant, data: LoopData, k_h: np.ndarray, imp: Imp
                             f"(decrease max eig {c.decrease_max_eig:.3g}, positivity min eig {c.positivity_min_eig:.3g})")
     storage = Storage("discrete", P, data.ss.C, k_h, np.zeros(data.m), d, tuple(map(float, limit))) if ok else None
     return LoopCertificate(
-        plant.name, "certified" if ok else "not_certified", "discrete", tuple(map(float, k_h)),
+        plant.name, LoopVerdict.CERTIFIED if ok else LoopVerdict.NOT_CERTIFIED, "discrete", tuple(map(float, k_h)),
         tuple(map(float, sol.b)), tuple(map(float, sol.c)), None, None, scale, cap, tuple(checks),
         c.P_min_eig, c.decrease_max_eig, reason, THEOREM["discrete"], P, (),
         {"tau_sector_k": sol.a.tolist(), "tau_sector_k1": sol.b.tolist(), "nu_dissipation": sol.c.tolist(),

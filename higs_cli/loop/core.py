@@ -13,6 +13,7 @@ from higs_cli.controller import Controller
 from higs_cli.errors import ArgumentError, InputError
 from higs_cli.loop.problem import LoopData, gain_mode_abscissa, loop_data
 from higs_cli.loop.result import THEOREM, LoopCertificate
+from higs_cli.verdicts import LoopVerdict
 from higs_cli.ni.result import Check
 from higs_cli.plant import Implementation, Plant
 
@@ -142,7 +143,7 @@ def _frd_certificate(plant: Plant, k_h: np.ndarray) -> LoopCertificate:
     w = plant.frd.omega_rad_s
     checks = (Check("He Z(jw) > 0 at the measured points", bool(ok), lam,
                     f"{w.size} points, {w[0]:.4g}..{w[-1]:.4g} rad/s; smallest at {at:.6g} rad/s"),)
-    verdict = "certified_on_measured_band" if ok else "not_certified"
+    verdict = LoopVerdict.CERTIFIED_ON_MEASURED_BAND if ok else LoopVerdict.NOT_CERTIFIED
     reason = ("measured data show He Z > 0 only at their points inside their band; outside it and between "
               "points nothing is known, and no Lyapunov matrix can be built without a model") if ok else \
         "He Z(jw) is not positive at every measured point for any diagonal multipliers"

@@ -8,8 +8,8 @@ from typing import Any
 import numpy as np
 
 from higs_cli.ni.result import Check
+from higs_cli.verdicts import LoopVerdict
 
-LOOP_VERDICTS = ("certified", "certified_on_measured_band", "not_certified")
 THEOREM = {
     "continuous": ("loop certificate (continuous HIGS loop): W(x, u) = x'Px - u'NCx + u'NK^-1u/2 decreases "
                    "along every solution on the sector set (sector and NNI dissipation S-procedure, "
@@ -45,7 +45,7 @@ class LoopCertificate:
     """
 
     plant: str
-    verdict: str
+    verdict: LoopVerdict
     engine: str
     k_h: tuple[float, ...]
     tau: tuple[float, ...]
@@ -70,12 +70,12 @@ class LoopCertificate:
 
     @property
     def certified(self) -> bool:
-        return self.verdict == "certified"
+        return self.verdict == LoopVerdict.CERTIFIED
 
     def to_dict(self) -> dict[str, Any]:
         """The ``loop`` object of the JSON output (exactly the documented keys)."""
         return {
-            "verdict": self.verdict,
+            "verdict": str(self.verdict),
             "engine": self.engine,
             "multipliers": {"tau": list(self.tau), "nu": list(self.nu)},
             "spr_margin": self.spr_margin,

@@ -7,6 +7,6 @@ poles, hidden modes), :mod:`.checks` (structural tests), :mod:`.bands` (exact si
 """
 
 from higs_cli.ni.core import certify, certify_ss
-from higs_cli.ni.result import VERDICTS, Certificate, CertifyResult, Check, ViolationBand
+from higs_cli.ni.result import Certificate, CertifyResult, Check, ViolationBand
 
-__all__ = ["certify", "certify_ss", "CertifyResult", "Certificate", "Check", "ViolationBand", "VERDICTS"]
+__all__ = ["certify", "certify_ss", "CertifyResult", "Certificate", "Check", "ViolationBand"]

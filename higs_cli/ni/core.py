@@ -13,6 +13,7 @@ from higs_cli.ni.checks import Structure, structural_checks
 from higs_cli.ni.result import Certificate, CertifyResult, Check, ViolationBand
 from higs_cli.ni.scaling import modal_coordinates
 from higs_cli.plant import Plant, StateSpace
+from higs_cli.verdicts import NI_VERDICTS, PoleClass, Verdict
 
 NI_DEFINITION = ("frequency-domain NI of the transfer function G(s) = C (sI - A)^-1 B + D, with internal "
                  "stability of the given realization: every pole of A in Re s <= 0, poles on the imaginary axis "
@@ -236,7 +237,7 @@ def certify(plant: Plant) -> CertifyResult:
         frd_info, frd_bands = frd_analysis(plant.frd)
         ok = not frd_bands
         checks = (Check("j(G - G*) >= 0 over the measured band", ok, frd_info["min_lambda"], frd_info["scope"]),)
-        verdict = "ni" if ok else "not_ni"
+        verdict = Verdict.NI if ok else Verdict.NOT_NI
         summary = (("NI over the measured band only" if ok else "Not NI: the measured data violate "
                     "j(G - G*) >= 0 inside the measured band")
                    + f" ({frd_info['scope']}); data cannot show stability or behaviour outside it.")
@@ -280,13 +281,13 @@ def certify(plant: Plant) -> CertifyResult:
     nearby_dist = None
     nearby_detail = ""
     if core["is_ni"] and core["undecided"]:
-        verdict = "undecided"
+        verdict = Verdict.UNDECIDED
         summary = ("Undecided: no check fails beyond the round-off level of the data, but the given numbers cannot "
                    "decide NI: " + "; ".join(core["undecided"]) + ".")
     elif core["is_ni"]:
-        verdict = "strictly_ni" if core["strict"] else "ni"
+        verdict = Verdict.STRICTLY_NI if core["strict"] else Verdict.NI
         cert = core["certificate"]
-        if verdict == "strictly_ni":
+        if verdict == Verdict.STRICTLY_NI:
             summary = "Strictly NI: A is Hurwitz and j(G(jw) - G(jw)*) > 0 for every w > 0."
         else:
             summary = f"NI, not strictly NI ({core['strict_detail']})."
@@ -307,7 +308,7 @@ def certify(plant: Plant) -> CertifyResult:
             summary += " Poles at the origin: the HIGS theorem (det A != 0) does not apply as stated."
         if frd_bands:
             # the data are the device: a model that is NI does not outweigh a measured violation
-            verdict = "not_ni"
+            verdict = Verdict.NOT_NI
             summary = ("Not NI as measured: the measured data violate j(G - G*) >= 0 inside the measured band "
                        "beyond what their scatter around the model can explain (see the FRD checks), although "
                        f"the model alone is: {summary}")
@@ -318,7 +319,7 @@ def certify(plant: Plant) -> CertifyResult:
                         f"{wv['radius']:.3g} their scatter around the model can move it: not decisive.")
     else:
         causes = "; ".join(st.failed_causes) or "; ".join(sorted({b.cause for b in bands}))
-        verdict = "not_ni"
+        verdict = Verdict.NOT_NI
         summary = f"Not NI: {causes}."
         if plant.precision is not None:
             from higs_cli.ni.precision import search_nearby
@@ -337,10 +338,10 @@ def certify(plant: Plant) -> CertifyResult:
                                     f"{'verified' if nearby_ok else 'not verified'}"
                                     f"{', strictly NI' if sub['strict'] else ''}"))
                 if nearby_ok:
-                    verdict = "ni_within_precision"
+                    verdict = Verdict.NI_WITHIN_PRECISION
                     nearby, nearby_dist = found.ss, found.distance
                     summary = _within_precision_summary(plant, st, bands, found.distance, found.moved, sub["strict"])
-            if verdict == "not_ni":
+            if verdict == Verdict.NOT_NI:
                 from higs_cli.ni.precision import box_excludes_ni
 
                 excluded, why = box_excludes_ni(ss, plant.precision, bands, st.pole_clusters)
@@ -349,7 +350,7 @@ def certify(plant: Plant) -> CertifyResult:
                 if excluded:
                     summary += f" No plant in the precision box can be NI: {why}."
                 else:
-                    verdict = "undecided"
+                    verdict = Verdict.UNDECIDED
                     core["undecided"].append(
                         "the precision box may hold an NI plant: no violation exceeds what the box can move "
                         f"(first order), and the search (moving B and C with A kept) found none ({found.detail})")
@@ -360,27 +361,27 @@ def certify(plant: Plant) -> CertifyResult:
             summary += " (Exact data: no precision given, no tolerance beyond round-off.)"
     timings["total"] = time.perf_counter() - t_all
     headline = {
-        "strictly_ni": "The plant is strictly negative imaginary: the NI/HIGS theory applies.",
-        "ni": "The plant is negative imaginary (not strictly): the NI theory applies.",
-        "ni_within_precision": "The printed model is not NI, but a plant within the printing precision is NI.",
-        "undecided": "Undecided: the given numbers cannot decide NI at their own round-off level; nothing is certified.",
-        "not_ni": "The plant is not negative imaginary: the NI/HIGS guarantee does not apply.",
+        Verdict.STRICTLY_NI: "The plant is strictly negative imaginary: the NI/HIGS theory applies.",
+        Verdict.NI: "The plant is negative imaginary (not strictly): the NI theory applies.",
+        Verdict.NI_WITHIN_PRECISION: "The printed model is not NI, but a plant within the printing precision is NI.",
+        Verdict.UNDECIDED: "Undecided: the given numbers cannot decide NI at their own round-off level; nothing is certified.",
+        Verdict.NOT_NI: "The plant is not negative imaginary: the NI/HIGS guarantee does not apply.",
     }[verdict]
-    if verdict == "not_ni" and core["is_ni"] and frd_bands:
+    if verdict == Verdict.NOT_NI and core["is_ni"] and frd_bands:
         headline = ("The model is NI, but the measured data violate NI inside the measured band: "
                     "the NI/HIGS guarantee does not apply to the measured device.")
-    if verdict == "ni_within_precision" and any("indefinite CB" in c for c in st.failed_causes):
+    if verdict == Verdict.NI_WITHIN_PRECISION and any("indefinite CB" in c for c in st.failed_causes):
         headline = ("As printed the plant is not NI (CB + B^T C^T is indefinite, so a claim that it is > 0 fails "
                     "for these digits), but a plant within the printing precision is NI: the paper-style claim "
                     "holds only up to precision, and a HIGS design is guaranteed for that nearby NI plant.")
-    if not st.det_ok and verdict in ("strictly_ni", "ni"):
+    if not st.det_ok and verdict in NI_VERDICTS:
         headline = headline.replace("the NI/HIGS theory applies", "but det A = 0, so the HIGS theorem does not apply as stated")
     # the clusters a user needs to see: near the origin or the imaginary axis, or not decided
-    shown = tuple(c for c in st.pole_clusters if c.classification != "damped" or abs(c.center.real) <= 10 * c.radius)
+    shown = tuple(c for c in st.pole_clusters if c.classification != PoleClass.DAMPED or abs(c.center.real) <= 10 * c.radius)
     return CertifyResult(plant.name, plant.shape, verdict, summary, tuple(checks), tuple(bands) + frd_bands,
                          st.G0, core["certificate"], core["crossings"], nearby, nearby_cert, nearby_dist,
                          nearby_detail, frd_info, tuple(notes), timings, plant.source_file, headline,
-                         shown, tuple(core["undecided"]) if verdict == "undecided" else (), NI_DEFINITION)
+                         shown, tuple(core["undecided"]) if verdict == Verdict.UNDECIDED else (), NI_DEFINITION)
 
 
 def _within_precision_summary(plant: Plant, st: Structure, bands, dist: float, moved: str, strict: bool) -> str:

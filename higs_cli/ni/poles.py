@@ -23,6 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from higs_cli.verdicts import PoleClass
+
 _EPS = np.finfo(float).eps
 SAFETY = 2.0  # measured: the actual eigenvalue error after a cond-1e6 similarity is <= 0.6x the estimate
 
@@ -34,7 +36,7 @@ class PoleCluster:
     center: complex
     members: tuple[int, ...]  # indices into the pole list
     radius: float  # how far round-off of the entries of A can move the centre (rad/s)
-    classification: str
+    classification: PoleClass
     method: str
     index: int = 1  # Jordan index (1: semisimple)
     spread: float = 0.0  # max distance of a computed member from the centre
@@ -156,10 +158,10 @@ def _jordan_index(N: np.ndarray, tol: float) -> int:
 
 def _classify_simple(c: complex, r: float) -> str:
     if abs(c) <= r:
-        return "origin"
+        return PoleClass.ORIGIN
     if abs(c.real) <= r:
-        return "imaginary_axis"
-    return "damped" if c.real < 0 else "unstable"
+        return PoleClass.IMAGINARY_AXIS
+    return PoleClass.DAMPED if c.real < 0 else PoleClass.UNSTABLE
 
 
 def classify_poles(A: np.ndarray) -> PoleSet:
@@ -200,7 +202,7 @@ def _cluster(Ab, lam, g, r, nA, scale) -> PoleCluster:
     res = schur_cluster(Ab, lam, g)
     spread0 = float(np.max(np.abs(lam[g] - lam[g].mean())))
     if res is None:
-        return PoleCluster(complex(lam[g].mean()), tuple(g), float(np.max(r[g])), "undecided",
+        return PoleCluster(complex(lam[g].mean()), tuple(g), float(np.max(r[g])), PoleClass.UNDECIDED,
                            "ordered Schur form failed to separate the cluster", 0, spread0)
     T11, _, _, pn = res
     c = complex(np.trace(T11) / k)
@@ -216,23 +218,23 @@ def _cluster(Ab, lam, g, r, nA, scale) -> PoleCluster:
     if q == 0:
         # distinct poles whose round-off disks overlap: decided only if they all agree
         kinds = {_classify_simple(complex(lam[i]), r[i]) for i in g}
-        kind = kinds.pop() if len(kinds) == 1 else "undecided"
-        if kind in ("origin", "imaginary_axis"):
-            kind = "undecided"  # several poles within round-off of the axis that are not one pole
+        kind = kinds.pop() if len(kinds) == 1 else PoleClass.UNDECIDED
+        if kind in (PoleClass.ORIGIN, PoleClass.IMAGINARY_AXIS):
+            kind = PoleClass.UNDECIDED  # several poles within round-off of the axis that are not one pole
         return PoleCluster(c, tuple(g), float(max(rc, spread)), kind,
                            method + "; not one repeated pole, the members' disks overlap", 0, spread)
     kind = _classify_simple(c, rc)
     # a perturbed Jordan block of index q splits by (tol ||N||^(q-1))^(1/q): a damped or unstable
     # centre is decided only if that split cannot reach the axis
     split = (tol * t ** (q - 1)) ** (1.0 / q) if q > 1 else 0.0
-    if kind in ("damped", "unstable") and abs(c.real) <= rc + split:
-        kind = "undecided"
+    if kind in (PoleClass.DAMPED, PoleClass.UNSTABLE) and abs(c.real) <= rc + split:
+        kind = PoleClass.UNDECIDED
         method += "; the Jordan split reaches the imaginary axis"
-    if kind in ("origin", "imaginary_axis") and spread > 1e-3 * max(abs(c), scale):
-        kind = "undecided"  # the members are spread over the plant's own scale: not one pole
+    if kind in (PoleClass.ORIGIN, PoleClass.IMAGINARY_AXIS) and spread > 1e-3 * max(abs(c), scale):
+        kind = PoleClass.UNDECIDED  # the members are spread over the plant's own scale: not one pole
         method += f"; members spread {spread:.3g}, comparable to the other poles ({scale:.3g})"
-    if kind == "origin" and q > 2:
-        kind = "jordan_on_axis"
-    elif kind == "imaginary_axis" and q > 1:
-        kind = "jordan_on_axis"
+    if kind == PoleClass.ORIGIN and q > 2:
+        kind = PoleClass.JORDAN_ON_AXIS
+    elif kind == PoleClass.IMAGINARY_AXIS and q > 1:
+        kind = PoleClass.JORDAN_ON_AXIS
     return PoleCluster(c, tuple(g), float(rc + split), kind, method + f"; Jordan index {q}", q, spread)

@@ -20,6 +20,7 @@ import numpy as np
 from higs_cli.ni.lmi import _solve, xiong_problem
 from higs_cli.ni.scaling import Coordinates, modal_coordinates
 from higs_cli.plant import Precision, StateSpace
+from higs_cli.verdicts import PoleClass
 
 MARGIN = 1e-6  # scaled Lyapunov margin: A Y + Y A^T <= -MARGIN |lambda| (mode-scaled)
 
@@ -156,7 +157,7 @@ def box_excludes_ni(ss: StateSpace, precision: Precision, bands, clusters=()) ->
         lam = ev.lam_min(w)
         if np.isfinite(lam) and -lam > 2.0 * rb:
             why.append(f"at {w:.6g} rad/s lambda_min = {lam:.4g}, while the box moves it by at most ~{rb:.3g}")
-    unstable = [c for c in clusters if c.classification == "unstable"]
+    unstable = [c for c in clusters if c.classification == PoleClass.UNSTABLE]
     if unstable:
         from scipy.linalg import eig
 

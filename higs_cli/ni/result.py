@@ -9,9 +9,7 @@ import numpy as np
 
 from higs_cli.display import Display
 from higs_cli.plant import StateSpace
-
-# undecided: the data cannot decide at their own precision (exit 1, nothing is certified)
-VERDICTS = ("strictly_ni", "ni", "ni_within_precision", "undecided", "not_ni")
+from higs_cli.verdicts import Verdict
 
 
 @dataclass(frozen=True)
@@ -115,8 +113,8 @@ class CertifyResult(Display):
 
     Attributes
     ----------
-    verdict : str
-        ``strictly_ni``, ``ni``, ``ni_within_precision`` or ``not_ni``.
+    verdict : Verdict
+        ``strictly_ni``, ``ni``, ``ni_within_precision``, ``undecided`` or ``not_ni``.
     headline, summary : str
         The verdict in one line, and with its reasons.
     checks : tuple of Check
@@ -133,7 +131,7 @@ class CertifyResult(Display):
 
     plant: str
     shape: tuple[int, int]
-    verdict: str
+    verdict: Verdict
     summary: str
     checks: tuple[Check, ...]
     violation_bands: tuple[ViolationBand, ...]
@@ -162,7 +160,7 @@ class CertifyResult(Display):
     def to_dict(self) -> dict[str, Any]:
         return {
             "plant": self.plant, "source_file": self.source_file, "shape": list(self.shape),
-            "verdict": self.verdict, "headline": self.headline, "summary": self.summary,
+            "verdict": str(self.verdict), "headline": self.headline, "summary": self.summary,
             "checks": [c.to_dict() for c in self.checks],
             "violation_bands": [b.to_dict() for b in self.violation_bands],
             "crossings_rad_s": list(self.crossings_rad_s),

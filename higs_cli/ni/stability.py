@@ -22,6 +22,7 @@ import numpy as np
 
 from higs_cli.ni.poles import SAFETY, PoleSet, classify_poles, cluster_projector
 from higs_cli.ni.result import Check
+from higs_cli.verdicts import PoleClass
 
 _EPS = np.finfo(float).eps
 
@@ -68,10 +69,10 @@ def axis_checks(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> AxisResult:
     checks: list[Check] = []
     causes: list[str] = []
     undecided: list[str] = []
-    is_origin = np.array([k == "origin" for k in kinds], bool) if kinds.size else np.zeros(0, bool)
-    bad = [c for c in ps.clusters if c.classification in ("unstable", "jordan_on_axis")]
-    und = [c for c in ps.clusters if c.classification == "undecided"]
-    origin_cl = ps.of("origin")
+    is_origin = np.array([k == PoleClass.ORIGIN for k in kinds], bool) if kinds.size else np.zeros(0, bool)
+    bad = [c for c in ps.clusters if c.classification in (PoleClass.UNSTABLE, PoleClass.JORDAN_ON_AXIS)]
+    und = [c for c in ps.clusters if c.classification == PoleClass.UNDECIDED]
+    origin_cl = ps.of(PoleClass.ORIGIN)
     max_re = float(np.max(ps.poles.real)) if ps.poles.size else -np.inf
     parts = [f"max Re(lambda) = {max_re:.6g}"]
     for c in bad:
@@ -82,15 +83,15 @@ def axis_checks(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> AxisResult:
                      "the data cannot tell damped, lossless and unstable apart")
         undecided.append(f"{len(c.members)} pole(s) near {c.center:.4g} are not decided by the data (round-off "
                          f"radius {c.radius:.3g} reaches the imaginary axis or other poles; {c.method})")
-    n_axis = sum(len(c.members) for c in ps.clusters if c.classification in ("imaginary_axis", "origin"))
+    n_axis = sum(len(c.members) for c in ps.clusters if c.classification in (PoleClass.IMAGINARY_AXIS, PoleClass.ORIGIN))
     parts.append(f"{n_axis} pole(s) on the imaginary axis within round-off "
                  f"({int(is_origin.sum())} at the origin); {len(ps.clusters)} cluster(s)")
     stable = not bad
     checks.append(Check("stable", stable, max_re, "; ".join(parts)))
     if bad:
         causes.append("unstable plant (a pole in the open right half-plane or a non-semisimple imaginary-axis pole)")
-    hurwitz = all(c.classification == "damped" for c in ps.clusters)
-    axis = [c for c in ps.of("imaginary_axis") if c.center.imag > 0]
+    hurwitz = all(c.classification == PoleClass.DAMPED for c in ps.clusters)
+    axis = [c for c in ps.of(PoleClass.IMAGINARY_AXIS) if c.center.imag > 0]
     freqs = []
     if axis:
         worst, where, rad_w, skew_w = np.inf, None, 0.0, 0.0

@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from higs_cli.io.atomic import save_figure, write_json, write_text
+from higs_cli.verdicts import Guarantee, primary_guarantee
 
 
 def _ms(v: float | None) -> str:
@@ -279,8 +280,8 @@ def _bold(text: str) -> str:
 
 def _html(title: str, result: Any, paras, table, out: Path, images) -> str:
     esc = html.escape
-    color = {"theorem": "#1a7f37", "nearby_plant": "#9a6700", "none": "#cf222e", "data_only": "#cf222e",
-             "fitted_model": "#9a6700"}.get(result.guarantee.split("+")[0], "#cf222e")
+    color = {Guarantee.THEOREM: "#1a7f37", Guarantee.NEARBY_PLANT: "#9a6700", Guarantee.NONE: "#cf222e",
+             Guarantee.DATA_ONLY: "#cf222e", Guarantee.FITTED_MODEL: "#9a6700"}.get(primary_guarantee(result.guarantee), "#cf222e")
     c = result.controller
     body = [f"<h1>{esc(title)}</h1>", f'<p style="color:{color};font-weight:bold">{esc(result.guarantee_text)}</p>',
             f"<p>Controller <code>{esc(c.type)}</code>: k_h = [{esc(', '.join(f'{k:.6g}' for k in c.k_h))}], "

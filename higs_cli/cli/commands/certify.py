@@ -8,6 +8,7 @@ from typing import Optional
 import typer
 
 from higs_cli.cli.commands.common import emit_json, one_line_errors, output_mode, print_table, stderr_console, stdout_console
+from higs_cli.verdicts import Verdict, is_positive
 
 HELP = """Certify that a plant is negative imaginary (NI), strictly NI, or NI within the precision
 of its printed matrices.
@@ -31,8 +32,8 @@ certified_on_measured_band (FRD-only plants, exit 1: the data cannot show the re
 Evidence: multipliers (tau, nu), the SPR margin of Z = T - TKG + sNG and where it is smallest, the
 float64 eigenvalues of both LMIs, the certified gain range along K_h; JSON key `loop`."""
 
-_STYLE = {"strictly_ni": "bold green", "ni": "green", "ni_within_precision": "yellow", "undecided": "magenta",
-          "not_ni": "bold red"}
+_STYLE = {Verdict.STRICTLY_NI: "bold green", Verdict.NI: "green", Verdict.NI_WITHIN_PRECISION: "yellow",
+          Verdict.UNDECIDED: "magenta", Verdict.NOT_NI: "bold red"}
 
 
 def _fmt(v) -> str:
@@ -121,4 +122,4 @@ def register(app: typer.Typer) -> None:
             with report_folder(report_dir) as folder:  # a failure leaves no half-written folder
                 write_certify_report(res, plant, folder)
             con.print(f"report written to {escape(report_dir)}/report.md, report.html")
-        raise typer.Exit(0 if res.verdict in ("strictly_ni", "ni") else 1)
+        raise typer.Exit(0 if is_positive(res.verdict) else 1)

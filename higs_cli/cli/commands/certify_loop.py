@@ -8,8 +8,10 @@ from typing import Optional
 import typer
 
 from higs_cli.cli.commands.common import fail, print_table, stdout_console
+from higs_cli.verdicts import LoopVerdict, is_positive
 
-_STYLE = {"certified": "bold green", "certified_on_measured_band": "yellow", "not_certified": "bold red"}
+_STYLE = {LoopVerdict.CERTIFIED: "bold green", LoopVerdict.CERTIFIED_ON_MEASURED_BAND: "yellow",
+          LoopVerdict.NOT_CERTIFIED: "bold red"}
 
 
 def _fmt(v) -> str:
@@ -74,4 +76,4 @@ def run_loop_certify(plant, controller_file: Optional[Path], engine: Optional[st
         with report_folder(report_dir) as folder:  # a failure leaves no half-written folder
             write_loop_report(res, plant, folder)
         con.print(f"report written to {escape(report_dir)}/report.md, report.html")
-    raise typer.Exit(0 if res.verdict == "certified" else 1)
+    raise typer.Exit(0 if is_positive(res.verdict) else 1)

@@ -9,6 +9,7 @@ import typer
 
 from higs_cli.cli.commands.common import emit_json, one_line_errors, output_mode, stderr_console, stdout_console
 from higs_cli.io.names import markup_text as esc  # names and texts from files: rich markup and control characters
+from higs_cli.verdicts import Guarantee, primary_guarantee
 
 HELP = """Design a HIGS controller for the plant in PLANT (a plant file or a bundled name).
 
@@ -287,8 +288,8 @@ def _summary(result, comparison, out, report) -> None:
 
     con = stdout_console()
     c = result.controller
-    style = {"theorem": "green", "nearby_plant": "yellow", "none": "bold red", "data_only": "bold red",
-             "fitted_model": "yellow"}.get(result.guarantee.split("+")[0], "bold red")
+    style = {Guarantee.THEOREM: "green", Guarantee.NEARBY_PLANT: "yellow", Guarantee.NONE: "bold red",
+             Guarantee.DATA_ONLY: "bold red", Guarantee.FITTED_MODEL: "yellow"}.get(primary_guarantee(result.guarantee), "bold red")
     con.print(f"[bold]{esc(result.plant)}[/]: {c.type}, certify verdict [bold]{result.certify_verdict}[/]")
     con.print(f"[{style}]{esc(result.guarantee_text)}[/]")
     t = Table(show_header=True, header_style="bold")

@@ -8,6 +8,7 @@ from typing import Optional
 import typer
 
 from higs_cli.cli.commands.common import LENIENT_CONTEXT, one_line_errors, reject_extra_args, stderr_console, stdout_console
+from higs_cli.verdicts import is_ni, is_positive
 
 HELP = """Fit a negative-imaginary (NI) state-space model to the measured frequency response in
 PLANT (a plant file with an frd block).
@@ -96,7 +97,7 @@ def register(app: typer.Typer) -> None:
             with report_folder(report_dir) as folder:  # a failure leaves no half-written folder
                 write_fit_report(res, folder)
         _summary(res, out, report_dir)
-        raise typer.Exit(0 if res.certify.verdict in ("ni", "strictly_ni") else 1)
+        raise typer.Exit(0 if is_positive(res.certify.verdict) else 1)
 
     def _run(plant, order, modes, method, band, feedthrough, quiet):
         from higs_cli.fit import fit_frd
@@ -148,7 +149,7 @@ def _summary(res, out, report_dir) -> None:
                   f"{b['misfit_ni_median']:.3g} against {b['misfit_unconstrained_median']:.3g} without NI")
     for n in res.notes:
         con.print(f"[dim]note: {escape(n)}[/]")
-    style = "green" if cert.verdict in ("ni", "strictly_ni") else "bold red"
+    style = "green" if is_ni(cert.verdict) else "bold red"
     con.print(f"[{style}]certify (fitted model): {cert.verdict}[/] - {escape(cert.headline or cert.summary)}")
     if out is not None:
         con.print(f"model file: {escape(out)} (next: higs certify {escape(out)}; higs design {escape(out)})")
