@@ -162,9 +162,8 @@ def simulate(plant: Any, controller: Any, scenario: Any = "pulse", *, engine: st
     SimResult
         Open- and closed-loop trajectories, metrics per output, invariants, DC-gain change.
     """
-    from higs_cli.io.scenario_files import make_scenario
     from higs_cli.sim.engine import simulate as simulate_loop
-    from higs_cli.sim.scenarios import Scenario
+    from higs_cli.sim.scenarios import Scenario, make_scenario
 
     p, c = as_plant(plant), as_controller(controller)
     if sample_rate_hz is not None:

@@ -132,7 +132,7 @@ def test_json_dash_prints_json_on_stdout():
 
 # ---------------------------------------------------------------- 5, 10, 11, 2: simulate end to end
 def test_piped_simulate_keeps_every_metric_digit(tmp_path, one_mode):
-    from higs_cli.report.numbers import num, vs_scale
+    from higs_cli.numbers import num, vs_scale
 
     plant, ctrl = one_mode
     js = tmp_path / "m.json"
@@ -200,7 +200,7 @@ def test_zoom_panel_shows_the_worst_edge(one_mode):
 
 # ---------------------------------------------------------------- 10: numbers
 def test_numbers_to_meaningful_digits():
-    from higs_cli.report.numbers import num, plural, vector, vs_scale
+    from higs_cli.numbers import num, plural, vector, vs_scale
 
     assert num(4.94e-324) == "0" and vs_scale(5.231e-61, 0.2) == "0"
     assert vs_scale(5.231e-61, 0.2, show_level=True).startswith("0 (round-off")

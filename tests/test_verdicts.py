@@ -18,8 +18,20 @@ from pathlib import Path
 import pytest
 
 import higs_cli
-from higs_cli.verdicts import (NI_VERDICTS, NO_NI_PLANT, POSITIVE, FamilyVerdict, Guarantee, LoopVerdict, PoleClass,
-                               Verdict, is_ni, is_positive, join_guarantees, primary_guarantee)
+from higs_cli.verdicts import (
+    NI_VERDICTS,
+    NO_NI_PLANT,
+    POSITIVE,
+    FamilyVerdict,
+    Guarantee,
+    LoopVerdict,
+    PoleClass,
+    Verdict,
+    is_ni,
+    is_positive,
+    join_guarantees,
+    primary_guarantee,
+)
 
 PACKAGE = Path(higs_cli.__file__).resolve().parent
 HOME = PACKAGE / "verdicts.py"

@@ -34,7 +34,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
-from higs_cli.batch.worker import STATUS_ERROR, STATUS_FAIL, STATUS_PASS, Task
+from higs_cli.batch.results import STATUS_ERROR, STATUS_FAIL, STATUS_PASS
+from higs_cli.batch.worker import Task
 
 HOOK_ENV = "HIGS_BATCH_TEST_HOOK"
 DEFAULT_RESULTS = ".higs-batch.jsonl"

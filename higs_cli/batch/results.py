@@ -20,9 +20,9 @@ import os
 from pathlib import Path
 from typing import Any, Iterable, Sequence
 
-from higs_cli.batch.worker import STATUS_FAIL, STATUS_PASS
 from higs_cli.errors import InputError
 
+STATUS_PASS, STATUS_FAIL, STATUS_ERROR = "pass", "fail", "error"  # a record's status
 MAX_PLANT_BYTES = 32 * 1024 * 1024  # as read_yaml accepts
 MAX_DATA_BYTES = 256 * 1024 * 1024  # as the FRD readers accept
 

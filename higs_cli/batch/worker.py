@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
-STATUS_PASS, STATUS_FAIL, STATUS_ERROR = "pass", "fail", "error"
+from higs_cli.batch.results import STATUS_ERROR, STATUS_FAIL, STATUS_PASS
 
 
 @dataclass(frozen=True)

@@ -8,18 +8,55 @@ so `higs --help` starts fast.
 from __future__ import annotations
 
 import sys
+from typing import Any
 
 import typer
 
+# typer vendors its own click (typer._click): its exceptions are not the `click` package's
+from typer._click.core import Abort
+from typer._click.exceptions import ClickException, NoArgsIsHelpError, UsageError
+from typer.core import TyperGroup
+
 from higs_cli import __version__
 from higs_cli.cli.commands import register_all
-from higs_cli.cli.errors import OneLineGroup
 
 EXIT_HELP = """\
 Exit codes: 0 success (plant ni / strictly_ni, loop certified, run, fit or design done);
 1 negative or undecided result (not_ni, ni_within_precision, undecided, loop not_certified or
 certified_on_measured_band, diverged, refused, infeasible, a failing batch plant);
 2 bad input or usage (one line names the file, the field and what was expected)."""
+
+
+class OneLineGroup(TyperGroup):
+    """The ``higs`` group: click errors become one line on stderr and exit 2."""
+
+    def main(self, args: Any = None, prog_name: Any = None, complete_var: Any = None,
+             standalone_mode: bool = True, **extra: Any) -> Any:
+        from higs_cli.cli.commands.common import reset_output_mode
+        from higs_cli.cli.errors import usage_line
+        from higs_cli.errors import one_line
+
+        reset_output_mode()
+        try:
+            rv = super().main(args=args, prog_name=prog_name, complete_var=complete_var,
+                              standalone_mode=False, **extra)
+        except ClickException as exc:
+            if not standalone_mode:
+                raise
+            if isinstance(exc, NoArgsIsHelpError):  # `higs` alone: the help text, as click shows it
+                exc.show()
+                sys.exit(exc.exit_code)
+            sys.stderr.write(f"higs: {one_line(usage_line(exc))}\n")
+            sys.exit(2 if isinstance(exc, UsageError) else exc.exit_code)
+        except Abort:
+            if not standalone_mode:
+                raise
+            sys.stderr.write("higs: aborted\n")
+            sys.exit(1)
+        if not standalone_mode:
+            return rv
+        sys.exit(rv if isinstance(rv, int) else 0)
+
 
 app = typer.Typer(
     name="higs",

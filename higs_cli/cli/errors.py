@@ -1,18 +1,17 @@
 """One error style for the whole command line: one line on stderr, exit 2, "did you mean".
 
 click reports usage errors with a multi-line usage block and no suggestion for a mistyped
-command; :class:`OneLineGroup` catches every click error at the top and prints one line instead.
+command; :class:`higs_cli.cli.app.OneLineGroup` catches every click error at the top and prints
+:func:`usage_line` instead.
 """
 
 from __future__ import annotations
 
 import difflib
-import sys
 from typing import Any, Iterable
 
 # typer vendors its own click (typer._click): its exceptions are not the `click` package's
-from typer._click.core import Abort
-from typer._click.exceptions import ClickException, MissingParameter, NoArgsIsHelpError, NoSuchOption, UsageError
+from typer._click.exceptions import ClickException, MissingParameter, NoSuchOption
 from typer.core import TyperArgument, TyperGroup, TyperOption
 
 
@@ -52,32 +51,3 @@ def usage_line(exc: ClickException) -> str:
         return f"command line: no command {name!r}{hint or ' (see higs --help)'}"
     return f"command line: {msg}{see}"
 
-
-class OneLineGroup(TyperGroup):
-    """The ``higs`` group: click errors become one line on stderr and exit 2."""
-
-    def main(self, args: Any = None, prog_name: Any = None, complete_var: Any = None,
-             standalone_mode: bool = True, **extra: Any) -> Any:
-        from higs_cli.cli.commands.common import reset_output_mode
-        from higs_cli.errors import one_line
-
-        reset_output_mode()
-        try:
-            rv = super().main(args=args, prog_name=prog_name, complete_var=complete_var,
-                              standalone_mode=False, **extra)
-        except ClickException as exc:
-            if not standalone_mode:
-                raise
-            if isinstance(exc, NoArgsIsHelpError):  # `higs` alone: the help text, as click shows it
-                exc.show()
-                sys.exit(exc.exit_code)
-            sys.stderr.write(f"higs: {one_line(usage_line(exc))}\n")
-            sys.exit(2 if isinstance(exc, UsageError) else exc.exit_code)
-        except Abort:
-            if not standalone_mode:
-                raise
-            sys.stderr.write("higs: aborted\n")
-            sys.exit(1)
-        if not standalone_mode:
-            return rv
-        sys.exit(rv if isinstance(rv, int) else 0)

@@ -334,7 +334,7 @@ def frequency_response(plant: Plant, ctrl: Controller, *, sampled: bool = False,
 
 def above_nyquist(source: str, omega: np.ndarray, keep: np.ndarray, fs: float) -> str:
     """Which points of ``source`` the sampled DF leaves out (``keep`` False): '' when none."""
-    from higs_cli.report.numbers import num
+    from higs_cli.numbers import num
 
     out = np.asarray(omega, float)[~np.asarray(keep, bool)] / (2 * np.pi)
     if out.size == 0:

@@ -4,7 +4,8 @@ A plant, channel or output name comes from a user's file and can hold anything: 
 ``**``, ``/etc/passwd``, ``$x^2$``, a comma, a newline, a terminal escape sequence. These helpers
 turn such a name into a safe file-name part (:func:`slug`, :func:`unique_slugs`), a CSV row
 (:func:`csv_line`), matplotlib text shown as typed (:func:`plot_text`) and terminal text with
-its control characters escaped (:func:`terminal_text`).
+its control characters escaped (:func:`terminal_text`; the console escapes rich markup on top,
+:func:`higs_cli.cli.markup.markup_text`).
 """
 
 from __future__ import annotations
@@ -68,18 +69,6 @@ def terminal_text(text: object) -> str:
     if s.isprintable():
         return s
     return "".join(ch if ch.isprintable() else repr(ch)[1:-1] for ch in s)
-
-
-def markup_text(text: object) -> str:
-    """:func:`terminal_text` with rich console markup (``[bold]``) escaped as well.
-
-    The one function every name or text from a file (plant, channel, controller, FRD source,
-    plant file path, message) passes through before it reaches a rich table or console line; the
-    consoles run with ``emoji=False``, so ``:smile:`` stays text as well.
-    """
-    from rich.markup import escape
-
-    return escape(terminal_text(text))
 
 
 def comment_text(text: object) -> str:

@@ -1,8 +1,8 @@
-"""Scenario arguments (as the API and the command line give them), and input signals from CSV
-files, validated.
+"""Input signals from CSV files (the ``file`` scenario), validated.
 
-Every problem raises :class:`~higs_cli.errors.ArgumentError` naming the argument, or
-:class:`InputError` naming the file and field (one line, exit 2), and what was expected.
+Every problem raises :class:`~higs_cli.errors.InputError` naming the file and field (one line,
+exit 2) and what was expected. The scenario arguments themselves are validated by
+:func:`higs_cli.sim.scenarios.make_scenario`, which reads the file through :func:`read_input_csv`.
 
 CSV format for the ``file`` scenario: a header ``t,w1,w2,...`` then one row per time; ``t`` in
 seconds, strictly increasing, starting at or before 0; one ``w`` column (applied to every driven
@@ -16,16 +16,13 @@ import csv
 import math
 import os
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 
-from higs_cli.errors import ArgumentError, InputError
-from higs_cli.sim.scenarios import SCENARIOS, Scenario
+from higs_cli.errors import InputError
 
 MAX_ROWS = 5_000_000
 MAX_FILE_BYTES = 256 * 1024 * 1024
-MAX_SAMPLES = 20_000_000   # per run (memory: about 15 doubles per sample are kept)
 
 
 def read_input_csv(path: str | os.PathLike, m: int) -> tuple[np.ndarray, np.ndarray]:
@@ -107,91 +104,3 @@ def _csv_row(src: str, row: list[str], line: int, head: list[str]) -> list[float
         out.append(x)
     return out
 
-
-def _positive(value: float | None, name: str, *, allow_zero: bool = False) -> None:
-    if value is None:
-        return
-    if not math.isfinite(value) or value < 0 or (value == 0 and not allow_zero):
-        raise ArgumentError(name, f"expected a {'non-negative' if allow_zero else 'positive'} finite number, got {value:g}")
-
-
-def make_scenario(kind: str, *, n_states: int, n_inputs: int, duration: float | None = None,
-                  amplitude: float | None = None, frequency_hz: float | None = None,
-                  duty: float | None = None, f1_hz: float | None = None, start_s: float | None = None,
-                  input_file: str | None = None, x0: Sequence[float] | str | None = None,
-                  channels: Sequence[int] | str | None = None,
-                  sample_rate_hz: float | None = None) -> Scenario:
-    """Build a validated :class:`Scenario` from keyword arguments.
-
-    ``channels`` are 1-based plant inputs (as the user counts them); ``x0`` and ``channels``
-    may be comma-separated strings.
-    """
-    if kind not in SCENARIOS:
-        raise ArgumentError("scenario", f"expected one of {', '.join(SCENARIOS)}, got {kind!r}")
-    for value, name in ((duration, "duration"), (frequency_hz, "frequency_hz"), (f1_hz, "f1_hz")):
-        _positive(value, name)
-    _positive(start_s, "start_s", allow_zero=True)
-    if amplitude is not None and not math.isfinite(amplitude):
-        raise ArgumentError("amplitude", f"expected a finite number, got {amplitude}")
-    if duty is not None and not (0 < duty < 1):
-        raise ArgumentError("duty", f"expected a number strictly between 0 and 1, got {duty:g}")
-    for value, name, ok in ((duty, "duty", ("pulse",)), (f1_hz, "f1_hz", ("chirp",)),
-                            (frequency_hz, "frequency_hz", ("pulse", "sine", "chirp")),
-                            (input_file, "input_file", ("file",)), (x0, "x0", ("initial",)),
-                            (amplitude, "amplitude", ("pulse", "step", "sine", "chirp"))):
-        if value is not None and kind not in ok:
-            raise ArgumentError(name, f"applies to the {' or '.join(ok)} scenario, not {kind}")
-    kw: dict = {"kind": kind}
-    for key, value in (("duration_s", duration), ("amplitude", amplitude), ("frequency_hz", frequency_hz),
-                       ("duty", duty), ("f1_hz", f1_hz), ("start_s", start_s)):
-        if value is not None:
-            kw[key] = float(value)
-    if channels is not None:
-        ch = _int_list(channels, "channels")
-        if not ch or len(set(ch)) != len(ch) or min(ch) < 1 or max(ch) > n_inputs:
-            raise ArgumentError("channels", f"expected distinct plant inputs between 1 and {n_inputs}, got {channels}")
-        kw["channels"] = tuple(c - 1 for c in ch)
-    if kind == "file":
-        if input_file is None:
-            raise ArgumentError("input_file", "needed by the file scenario (a CSV file with header t,w1,...)")
-        t, w = read_input_csv(input_file, n_inputs)
-        kw["file_t"], kw["file_w"] = t, w
-        if duration is None:
-            if t[-1] <= 0:
-                raise InputError(str(input_file), "column t", "the last time must be > 0 (or give a duration)")
-            kw["duration_s"] = float(t[-1])
-    if kind == "initial":
-        if x0 is None:
-            raise ArgumentError("x0", f"needed by the initial scenario: {n_states} numbers (the plant state)")
-        vals = _float_list(x0, "x0")
-        if len(vals) != n_states:
-            raise ArgumentError("x0", f"expected {n_states} numbers (one per plant state), got {len(vals)}")
-        kw["x0"] = tuple(vals)
-    sc = Scenario(**kw)
-    if sc.start_s > sc.duration_s:
-        raise ArgumentError("start_s", f"expected a start time within the duration ({sc.duration_s:g} s)")
-    if sample_rate_hz is not None and sc.duration_s * sample_rate_hz > MAX_SAMPLES:
-        raise ArgumentError("duration", f"{sc.duration_s:g} s at {sample_rate_hz:g} Hz is "
-                         f"{sc.duration_s * sample_rate_hz:.3g} samples; at most {MAX_SAMPLES:.0e} per run")
-    return sc
-
-
-def _float_list(obj: Sequence[float] | str, name: str) -> list[float]:
-    items = obj.split(",") if isinstance(obj, str) else list(obj)
-    out = []
-    for v in items:
-        try:
-            x = float(v)
-        except (TypeError, ValueError):
-            raise ArgumentError(name, f"expected comma-separated numbers, got {str(v).strip()[:30]!r}") from None
-        if not math.isfinite(x):
-            raise ArgumentError(name, f"expected finite numbers, got {str(v).strip()!r}")
-        out.append(x)
-    return out
-
-
-def _int_list(obj: Sequence[int] | str, name: str) -> list[int]:
-    vals = _float_list(obj, name)
-    if any(v != int(v) for v in vals):
-        raise ArgumentError(name, f"expected whole numbers, got {obj}")
-    return [int(v) for v in vals]

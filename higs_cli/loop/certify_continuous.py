@@ -5,13 +5,12 @@ from __future__ import annotations
 import numpy as np
 
 from higs_cli.loop.continuous import band_carriers, certify_continuous, multipliers_spr
-from higs_cli.loop.core import gain_mode_limit, largest_scale
-from higs_cli.loop.problem import LoopData, gain_mode_abscissa
+from higs_cli.loop.problem import LoopData, gain_mode_abscissa, gain_mode_limit, largest_scale
 from higs_cli.loop.result import THEOREM, LoopCertificate
 from higs_cli.loop.storage import Storage
 from higs_cli.ni.result import Check
-from higs_cli.verdicts import LoopVerdict
 from higs_cli.plant import Plant
+from higs_cli.verdicts import LoopVerdict
 
 REL = 1e-3
 

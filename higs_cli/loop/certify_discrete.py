@@ -5,13 +5,12 @@ from __future__ import annotations
 import numpy as np
 
 from higs_cli.loop import discrete as dsc
-from higs_cli.loop.core import gain_mode_limit, largest_scale
-from higs_cli.loop.problem import LoopData
+from higs_cli.loop.problem import LoopData, gain_mode_limit, largest_scale
 from higs_cli.loop.result import THEOREM, LoopCertificate
 from higs_cli.loop.storage import Storage
 from higs_cli.ni.result import Check
-from higs_cli.verdicts import LoopVerdict
 from higs_cli.plant import Implementation, Plant
+from higs_cli.verdicts import LoopVerdict
 
 REL = 5e-3
 

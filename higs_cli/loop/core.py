@@ -5,20 +5,17 @@ Functional core: no printing, no file I/O. Bad input raises :class:`higs_cli.err
 
 from __future__ import annotations
 
-from typing import Callable
-
 import numpy as np
 
 from higs_cli.controller import Controller
 from higs_cli.errors import ArgumentError, InputError
-from higs_cli.loop.problem import LoopData, gain_mode_abscissa, loop_data
+from higs_cli.loop.problem import loop_data
 from higs_cli.loop.result import THEOREM, LoopCertificate
-from higs_cli.verdicts import LoopVerdict
 from higs_cli.ni.result import Check
 from higs_cli.plant import Implementation, Plant
+from higs_cli.verdicts import LoopVerdict
 
 ENGINES = ("continuous", "discrete")
-SCALE_CAP = 1e6
 
 
 def default_engine(plant: Plant, controller: Controller | None = None) -> str:
@@ -42,50 +39,6 @@ def _validate(plant: Plant, controller: Controller) -> np.ndarray:
     if not np.all(k_h > 0):
         raise InputError(controller.name or "controller", "controller.k_h", "expected positive gains")
     return k_h
-
-
-def gain_mode_limit(data: LoopData, k_h: np.ndarray) -> float:
-    """sup of c such that A + s B K C is Hurwitz for every s in [0, c] (inf if it stays Hurwitz up to the cap)."""
-    if not data.hurwitz:
-        return 0.0
-    hi = 1.0
-    while gain_mode_abscissa(data, hi * k_h) < 0:
-        hi *= 2.0
-        if hi > SCALE_CAP:
-            return float("inf")
-    lo = 0.0
-    for _ in range(50):
-        mid = 0.5 * (lo + hi)
-        if gain_mode_abscissa(data, mid * k_h) < 0:
-            lo = mid
-        else:
-            hi = mid
-    return lo
-
-
-def largest_scale(test: Callable[[float], bool], cap: float, rel: float) -> float:
-    """Bisection for the largest c in (0, cap) with test(c) true (0 when none was found)."""
-    if test(1.0):
-        lo, hi = 1.0, None
-        while hi is None:
-            c = min(2.0 * lo, cap)
-            if c <= lo * (1 + rel):
-                return lo
-            if test(c):
-                lo = c
-            else:
-                hi = c
-    else:
-        lo, hi = 0.0, min(1.0, cap)
-    for _ in range(60):
-        if hi - lo <= rel * hi:
-            break
-        mid = 0.5 * (lo + hi)
-        if test(mid):
-            lo = mid
-        else:
-            hi = mid
-    return lo
 
 
 def certify_loop(plant: Plant, controller: Controller, *, engine: str | None = None,
@@ -150,3 +103,15 @@ def _frd_certificate(plant: Plant, k_h: np.ndarray) -> LoopCertificate:
     return LoopCertificate(plant.name, verdict, "continuous", tuple(map(float, k_h)), tuple(map(float, tau)),
                            tuple(map(float, nu)), lam, at, None, None, checks, None, None, reason,
                            THEOREM["continuous"] + " (frequency test on measured data only)")
+
+
+def certificate_for_run(plant, controller, engine: str, implementation=None):
+    """The loop certificate of the loop a run simulates (same engine, sample rate and delay), or None
+    when it does not apply (cascade, D != 0, pole at the origin, FRD) or the loop is not certified."""
+    if controller.type == "cascade_higs" or plant.ss is None:
+        return None
+    try:
+        cert = certify_loop(plant, controller, engine=engine, implementation=implementation, gain_range=False)
+    except InputError:
+        return None
+    return cert if cert.certified else None

@@ -9,6 +9,7 @@ frequency test is solved on O(1) data. Frequencies in this package's internals a
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
@@ -90,3 +91,51 @@ def gain_mode_abscissa(data: LoopData, k_h: np.ndarray) -> float:
     """Largest real part (rad/s) of eig(A + B K C): the loop with every HIGS in gain mode."""
     K = np.diag(np.asarray(k_h, float))
     return float(np.max(np.linalg.eigvals(data.A + data.B @ K @ data.C).real) * data.w0)
+
+
+SCALE_CAP = 1e6  # gain_mode_limit reports inf when A + c B K C is still Hurwitz at c = SCALE_CAP
+
+
+def gain_mode_limit(data: LoopData, k_h: np.ndarray) -> float:
+    """sup of c such that A + s B K C is Hurwitz for every s in [0, c] (inf if it stays Hurwitz up to the cap)."""
+    if not data.hurwitz:
+        return 0.0
+    hi = 1.0
+    while gain_mode_abscissa(data, hi * k_h) < 0:
+        hi *= 2.0
+        if hi > SCALE_CAP:
+            return float("inf")
+    lo = 0.0
+    for _ in range(50):
+        mid = 0.5 * (lo + hi)
+        if gain_mode_abscissa(data, mid * k_h) < 0:
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+def largest_scale(test: Callable[[float], bool], cap: float, rel: float) -> float:
+    """Bisection for the largest c in (0, cap) with test(c) true (0 when none was found)."""
+    if test(1.0):
+        lo, hi = 1.0, None
+        while hi is None:
+            c = min(2.0 * lo, cap)
+            if c <= lo * (1 + rel):
+                return lo
+            if test(c):
+                lo = c
+            else:
+                hi = c
+    else:
+        lo, hi = 0.0, min(1.0, cap)
+    for _ in range(60):
+        if hi - lo <= rel * hi:
+            break
+        mid = 0.5 * (lo + hi)
+        if test(mid):
+            lo = mid
+        else:
+            hi = mid
+    return lo
+

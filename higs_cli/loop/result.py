@@ -86,6 +86,12 @@ class LoopCertificate:
             "decrease_max_eig": self.decrease_max_eig,
         }
 
+    def run_note(self, traj: Any, **kw: Any) -> str:
+        """What W did along a simulated run, as a note (:func:`higs_cli.loop.runs.run_note`)."""
+        from higs_cli.loop.runs import run_note
+
+        return run_note(self, traj, **kw)
+
     def evidence(self) -> dict[str, Any]:
         """Everything else (the ``loop_evidence`` JSON object)."""
         return {

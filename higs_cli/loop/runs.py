@@ -47,16 +47,15 @@ def check_run(cert, traj, *, ss=None, omega_h=None, input_free: bool = True) -> 
     return out
 
 
-def certificate_for_run(plant, controller, engine: str, implementation=None):
-    """The loop certificate of the loop a run simulates (same engine, sample rate and delay), or None
-    when it does not apply (cascade, D != 0, pole at the origin, FRD) or the loop is not certified."""
-    from higs_cli.errors import InputError
-    from higs_cli.loop import certify_loop
+def run_note(cert, traj, *, ss=None, omega_h=None, input_free: bool = True) -> str:
+    """The simulation note on the certificate's W along ``traj`` (:func:`check_run`, in words)."""
+    lw = check_run(cert, traj, ss=ss, omega_h=omega_h, input_free=input_free)
+    if not lw.get("applicable"):
+        return f"loop certificate W not evaluated: {lw['reason']}"
+    txt = (f"loop certificate W ({lw['engine']}): max W(k+1) - W(k) = {lw['max_increase']:.3g} "
+           f"(round-off {lw['roundoff']:.2g})")
+    if "max_dW_dt" in lw:
+        txt += f", max dW/dt = {lw['max_dW_dt']:.3g} (round-off {lw['dW_dt_roundoff']:.2g})"
+    return (("W INCREASED beyond round-off: " if lw["flagged"] else "") + txt
+            + (f"; {lw['note']}" if "note" in lw else ""))
 
-    if controller.type == "cascade_higs" or plant.ss is None:
-        return None
-    try:
-        cert = certify_loop(plant, controller, engine=engine, implementation=implementation, gain_range=False)
-    except InputError:
-        return None
-    return cert if cert.certified else None

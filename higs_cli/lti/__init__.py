@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from higs_cli.plant import StateSpace
+from higs_cli.lti.systems import StateSpace
 
 
 def freqresp(ss: StateSpace, omega: np.ndarray, *, chunk: int = 512) -> np.ndarray:

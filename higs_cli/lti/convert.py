@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from higs_cli.errors import ArgumentError
-from higs_cli.plant import FrequencyData, StateSpace
+from higs_cli.lti.systems import FrequencyData, StateSpace
 
 MAX_ORDER = 2000
 MAX_PORTS = 64

@@ -10,7 +10,7 @@ from typing import Sequence
 
 import numpy as np
 
-from higs_cli.plant import StateSpace
+from higs_cli.lti.systems import StateSpace
 
 
 def modal_plant(omega: Sequence[float], zeta: Sequence[float], phi_in: np.ndarray,

@@ -215,7 +215,7 @@ def narrative(plant: Any, result: Any, comparison: Any | None) -> list[tuple[str
 
 
 def _table(comparison: Any) -> list[list[str]]:
-    from higs_cli.report.numbers import num
+    from higs_cli.numbers import num
 
     rows = [["design", "output", "peak", "worst 2 % settling", "overshoot [%]", "IAE", "DC gain x open loop"]]
     for r in comparison.rows():

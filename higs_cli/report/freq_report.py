@@ -304,7 +304,7 @@ def open_loop_figure(plant_name: str, names, responses):
 def write_open_loop_report(plant_name: str, names, responses, out_dir: str | Path) -> dict[str, Path]:
     """Write bode.png, report.md and report.html for the plant alone (``higs freq PLANT``)."""
     from higs_cli.io.atomic import save_figure, write_text
-    from higs_cli.report.numbers import fixed
+    from higs_cli.numbers import fixed
 
     plt = _plt()
     out = Path(out_dir)

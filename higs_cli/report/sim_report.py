@@ -99,7 +99,7 @@ def response_figure(result: Any, output_names):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from higs_cli.report.numbers import num
+    from higs_cli.numbers import num
 
     ol, cl = result.open_loop, result.closed_loop
     p = cl.y.shape[1]
@@ -148,34 +148,10 @@ def save_response_png(path: Path, result: Any, output_names) -> Path:
         plt.close(fig)
 
 
-def metrics_table(result: Any):
-    """A rich table: open vs closed loop per output, every number with its unit."""
-    from rich.table import Table
-
-    from higs_cli.io.names import markup_text  # output names from the plant file
-    from higs_cli.report.numbers import num, vs_scale
-
-    def ms(v):
-        return "-" if v is None else num(v * 1e3, 4)
-
-    tab = Table(title=f"{result.scenario.kind} scenario, {result.engine} engine "
-                "(ts2%: worst 2 % settling after an edge; + = not settled by the next edge)", show_lines=False)
-    for col in ("out", "loop", "peak", "overshoot %", "ts2% [ms]", "rise [ms]", "IAE [unit*s]", "final"):
-        tab.add_column(col.replace("[", "\\["), justify="right" if col not in ("out", "loop") else "left", no_wrap=True)
-    for ol, cl in zip(result.metrics["open_loop"], result.metrics["closed_loop"]):
-        for name, m in (("open", ol), ("closed", cl)):
-            st = ms(m.settling_time_s) + ("" if m.settled in (None, True) else "+")
-            ovs = "-" if m.overshoot_pct is None else num(m.overshoot_pct, 3)
-            # a final value below the round-off of the run's peak is 0 (not 5.231e-61)
-            tab.add_row(markup_text(m.output) if name == "open" else "", name, num(m.peak), ovs, st, ms(m.rise_time_s),
-                        num(m.iae), vs_scale(m.final_value, max(ol.peak, cl.peak)))
-    return tab
-
-
 def write_sim_report(folder: Path, result: Any, plant: Any, fmt: str = "csv", **context: Any) -> list[Path]:
     """Write report.md, report.html, response.png and the time series into ``folder``."""
     from higs_cli.io.atomic import write_text
-    from higs_cli.report.numbers import num
+    from higs_cli.numbers import num
 
     folder = Path(folder)
     written = [write_timeseries(folder / "timeseries", result, plant.input_names(), plant.output_names(), fmt),

@@ -23,6 +23,12 @@ ROWS = 4   # output rows per tile (accumulators per lane)
 COLS = 4   # input rows per tile (coefficients per output row held in registers)
 
 
+def lane_offsets(names: list[str], L: int) -> dict[str, int]:
+    """Offsets of the lane rows in the one flat work array (constant offsets: LLVM sees that
+    rows never overlap, so it vectorizes without run-time alias checks)."""
+    return {nm: i * L for i, nm in enumerate(names)}
+
+
 def _ceil(a: int, b: int) -> int:
     return -(-a // b)
 
@@ -77,8 +83,6 @@ def source(n: int, m: int, p: int, ctype: int, delay: int, contract: bool, L: in
     source does not grow with the number of channels either: numba's type inference, most of
     the compile time, grows with the number of statements.
     """
-    from higs_cli.sim.codegen_kernels import _layout
-
     c = 2 if ctype == 2 else m
     R, J = ROWS, COLS
     nn = max(_ceil(n, R) * R, _ceil(n, J) * J)      # x+ rows, padded (the C tiles read them as columns)
@@ -88,7 +92,7 @@ def source(n: int, m: int, p: int, ctype: int, delay: int, contract: bool, L: in
             + [f"z{i}" for i in range(_ceil(p, R) * R)] + [f"{nm}{i}" for i in range(p) for nm in OUT]
             + [f"{nm}{i}" for i in range(c) for nm in CH]
             + ["okf"] + [f"r{s}_{i}" for s in range(delay + 1 if delay else 0) for i in range(m)])
-    off = _layout(rows, L)
+    off = lane_offsets(rows, L)
     g = dict(L=L, YB=len(rows) * L, OX=off["x0"], ON=off["n0"], OZ=off["z0"], OU=off["u0"], OO=off["y0"],
              OC=off["h0"], OK=off["okf"], SO=len(OUT) * L, SC=len(CH) * L, n=n, m=m, p=p, c=c,
              R0=off.get("r0_0", 0))

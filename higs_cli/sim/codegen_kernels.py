@@ -53,20 +53,16 @@ def block_len(p: int, lanes: int) -> int:
     return max(8, 2048 // max(1, p * lanes))
 
 
-def _layout(names: list[str], L: int) -> dict[str, int]:
-    """Offsets of the lane rows in the one flat work array (constant offsets: LLVM sees that
-    rows never overlap, so it vectorizes without run-time alias checks)."""
-    return {nm: i * L for i, nm in enumerate(names)}
-
-
 def source(n: int, m: int, p: int, ctype: int, delay: int, contract: bool, L: int) -> str:
     """Python source of the chunk kernel ``chunk`` for one loop shape and ``L`` lanes."""
+    from higs_cli.sim.codegen_blocked import lane_offsets  # the work-array layout both generators use
+
     c = 2 if ctype == 2 else m
     rows = ([f"x{i}" for i in range(n)] + [f"y{i}" for i in range(p)] + [f"h{i}" for i in range(c)]
             + [f"k{i}" for i in range(c)] + [f"t{i}" for i in range(c)]
             + [f"{nm}{i}" for i in range(p) for nm in ("iae", "over", "peak", "last", "lv", "bd", "sg")]
             + ["okf"] + [f"r{s}_{i}" for s in range(delay + 1 if delay else 0) for i in range(m)])
-    off = _layout(rows, L)
+    off = lane_offsets(rows, L)
     YB = len(rows) * L
     lines: list[str] = []
 

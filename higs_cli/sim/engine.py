@@ -202,19 +202,9 @@ def simulate(plant: Plant, controller: Controller, scenario: Scenario, *, engine
         notes.append("det A = 0: settled levels taken from the end of each segment")
     inv = check_invariants(cl, ss, controller, certificate_Y=certificate_Y, input_free=scenario.kind == "initial")
     dcc = dc_gain_change(G0, controller.type, controller.k_h) if G0 is not None else None
-    if loop_certificate is not None:  # the loop certificate's W along the run (higs_cli.loop.runs)
-        from higs_cli.loop.runs import check_run
-
-        lw = check_run(loop_certificate, cl, ss=ss, omega_h=controller.omega_h, input_free=scenario.kind == "initial")
-        if lw.get("applicable"):
-            txt = (f"loop certificate W ({lw['engine']}): max W(k+1) - W(k) = {lw['max_increase']:.3g} "
-                   f"(round-off {lw['roundoff']:.2g})")
-            if "max_dW_dt" in lw:
-                txt += f", max dW/dt = {lw['max_dW_dt']:.3g} (round-off {lw['dW_dt_roundoff']:.2g})"
-            notes.append(("W INCREASED beyond round-off: " if lw["flagged"] else "") + txt
-                         + (f"; {lw['note']}" if "note" in lw else ""))
-        else:
-            notes.append(f"loop certificate W not evaluated: {lw['reason']}")
+    if loop_certificate is not None:  # the certificate judges its W along the run (higs_cli.loop.runs)
+        notes.append(loop_certificate.run_note(cl, ss=ss, omega_h=controller.omega_h,
+                                               input_free=scenario.kind == "initial"))
     return SimResult(open_loop=ol, closed_loop=cl, metrics={"open_loop": m_ol, "closed_loop": m_cl},
                      invariants=inv, dc_gain_change=dcc, engine=engine,
                      sample_rate_hz=imp.sample_rate_hz if engine == "discrete" else None,

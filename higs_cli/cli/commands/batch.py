@@ -8,7 +8,7 @@ from typing import List, Optional
 import typer
 
 from higs_cli.cli.commands.common import emit_json, fail, one_line_errors, output_mode, stderr_console, stdout_console
-from higs_cli.io.names import markup_text as esc  # names and texts from files: rich markup and control characters
+from higs_cli.cli.markup import markup_text as esc  # names and texts from files: rich markup and control characters
 
 HELP = """Run steps on every plant file in PATH... (files, folders, globs) and check expectations.
 
@@ -144,7 +144,7 @@ def _render_summary(result, results_path) -> None:
         elif row.get("skipped"):  # a step that does not apply (not NI, pole at s = 0): say why
             con.print(f"[dim]{esc(row['plant'])}: {esc(row['skipped'])}[/]", soft_wrap=True)
     c = result.counts
-    from higs_cli.report.numbers import plural
+    from higs_cli.numbers import plural
 
     con.print(f"{plural(len(result.records), 'plant')}: {c['pass']} passed, {c['fail']} failed, "
               f"{plural(c['error'], 'error')}"

@@ -62,7 +62,7 @@ def register(app: typer.Typer) -> None:
                                 plant_path=plant, controller_path=controller,
                                 progress=lambda m: status.update(f"benchmark: {m}"))
         con = stdout_console()
-        from higs_cli.io.names import markup_text as esc  # names from the plant/controller files
+        from higs_cli.cli.markup import markup_text as esc  # names from the plant/controller files
 
         d = res.to_dict()
         for key in ("single_steps_per_s", "single_run_wall_s", "batch_sim_steps_per_s", "batch_peak_rss_mb",

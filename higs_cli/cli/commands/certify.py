@@ -37,7 +37,7 @@ _STYLE = {Verdict.STRICTLY_NI: "bold green", Verdict.NI: "green", Verdict.NI_WIT
 
 
 def _fmt(v) -> str:
-    from higs_cli.report.numbers import num
+    from higs_cli.numbers import num
 
     return num(v, 6)
 
@@ -76,8 +76,8 @@ def register(app: typer.Typer) -> None:
 
         from rich.table import Table
 
+        from higs_cli.cli.markup import markup_text as escape  # rich markup and control characters
         from higs_cli.io.files import load_plant
-        from higs_cli.io.names import markup_text as escape  # rich markup and control characters
         from higs_cli.ni import certify
 
         warnings.filterwarnings("ignore", module="cvxpy")

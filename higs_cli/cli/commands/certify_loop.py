@@ -27,8 +27,8 @@ def run_loop_certify(plant, controller_file: Optional[Path], engine: Optional[st
     """Certify the loop, print the evidence, write JSON/report, exit 0 (certified) or 1."""
     from rich.table import Table
 
+    from higs_cli.cli.markup import markup_text as escape  # rich markup and control characters
     from higs_cli.io.files import load_controller
-    from higs_cli.io.names import markup_text as escape  # rich markup and control characters
     from higs_cli.loop import certify_loop
     from higs_cli.ni import certify
 

@@ -69,8 +69,8 @@ def _run(ctrl_file: str, plant_file: Optional[str], out: str, real: str, prefix:
     from higs_cli.errors import InputError
     from higs_cli.io.atomic import write_text
     from higs_cli.io.files import check_controller_fits, load_controller, load_plant
-    from higs_cli.io.scenario_files import make_scenario
     from higs_cli.plant import Implementation
+    from higs_cli.sim.scenarios import make_scenario
 
     folder = Path(out)
     if folder.exists() and not folder.is_dir():
@@ -102,7 +102,7 @@ def _run(ctrl_file: str, plant_file: Optional[str], out: str, real: str, prefix:
         write_text(folder / name, text)
     con = stdout_console()
     con.soft_wrap = True
-    from higs_cli.io.names import markup_text as esc  # paths: rich markup and control characters
+    from higs_cli.cli.markup import markup_text as esc  # paths: rich markup and control characters
 
     con.print(f"wrote {esc(out)}/: {', '.join(files)}")
     if dev is not None:

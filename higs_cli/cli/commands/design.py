@@ -8,7 +8,7 @@ from typing import Optional
 import typer
 
 from higs_cli.cli.commands.common import emit_json, one_line_errors, output_mode, stderr_console, stdout_console
-from higs_cli.io.names import markup_text as esc  # names and texts from files: rich markup and control characters
+from higs_cli.cli.markup import markup_text as esc  # names and texts from files: rich markup and control characters
 from higs_cli.verdicts import Guarantee, primary_guarantee
 
 HELP = """Design a HIGS controller for the plant in PLANT (a plant file or a bundled name).
@@ -328,7 +328,7 @@ def _summary(result, comparison, out, report) -> None:
         con.print(f"[dim]note: {esc(n)}[/]")
     if comparison is not None:
         from higs_cli.cli.tables import print_table
-        from higs_cli.report.numbers import num
+        from higs_cli.numbers import num
 
         ct = Table(title=f"{comparison.scenario.kind} response (simulate, discrete engine; positive feedback: "
                          "the HIGS loop trades a higher peak and DC gain for faster settling)", header_style="bold")

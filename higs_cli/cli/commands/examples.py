@@ -45,7 +45,7 @@ def register(app: typer.Typer) -> None:
             if not target:
                 fail("command line: examples copy: expected a destination folder DIR", 2)
             _copy(target)
-            from higs_cli.io.names import markup_text
+            from higs_cli.cli.markup import markup_text
 
             con.print(f"copied the bundled plants/ and configs/ into {markup_text(target)}")
         else:

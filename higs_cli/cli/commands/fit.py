@@ -122,8 +122,8 @@ def register(app: typer.Typer) -> None:
 def _summary(res, out, report_dir) -> None:
     from rich.table import Table
 
+    from higs_cli.cli.markup import markup_text as escape  # rich markup and control characters
     from higs_cli.cli.tables import print_table
-    from higs_cli.io.names import markup_text as escape  # rich markup and control characters
 
     con = stdout_console()
     cert = res.certify

@@ -18,7 +18,7 @@ from higs_cli.cli.commands.common import (
     stderr_console,
     stdout_console,
 )
-from higs_cli.io.names import markup_text as esc  # names and texts from files: rich markup and control characters
+from higs_cli.cli.markup import markup_text as esc  # names and texts from files: rich markup and control characters
 
 HELP = """Frequency response of PLANT in open loop and in positive feedback with the HIGS controller.
 
@@ -103,8 +103,8 @@ def _open_loop(plant, points, json_path, report) -> None:
     from rich.table import Table
 
     from higs_cli.freq.loop import plant_response
+    from higs_cli.numbers import fixed
     from higs_cli.report.freq_report import open_loop_peaks
-    from higs_cli.report.numbers import fixed
 
     names = plant.output_names()
     responses = plant_response(plant, points)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Optional
+from typing import Any, Optional
 
 import typer
 
@@ -19,7 +19,7 @@ from higs_cli.cli.commands.common import (
     stderr_console,
     stdout_console,
 )
-from higs_cli.io.names import markup_text as esc  # names and texts from files: rich markup and control characters
+from higs_cli.cli.markup import markup_text as esc  # names and texts from files: rich markup and control characters
 
 HELP = """Simulate PLANT open loop and with the HIGS controller of --controller on one scenario.
 
@@ -114,9 +114,9 @@ def _run(plant_file, ctrl_file, kind, duration, engine, out, json_path, fmt, amp
     from higs_cli.errors import InputError
     from higs_cli.io.atomic import write_json
     from higs_cli.io.files import check_controller_fits, load_controller, load_plant
-    from higs_cli.io.scenario_files import make_scenario
     from higs_cli.plant import Implementation
     from higs_cli.sim.engine import simulate
+    from higs_cli.sim.scenarios import make_scenario
 
     plant = load_plant(plant_file)
     ctrl = load_controller(ctrl_file)
@@ -141,7 +141,7 @@ def _run(plant_file, ctrl_file, kind, duration, engine, out, json_path, fmt, amp
                        f1_hz=f1_hz, start_s=_pick(start, defaults, "start_s"), input_file=None if input_file is None else str(input_file),
                        x0=x0, channels=channels, sample_rate_hz=imp.sample_rate_hz if engine == "discrete" else None)
     Y = _certificate(plant) if kind == "initial" else None
-    from higs_cli.loop.runs import certificate_for_run  # the loop certificate's W along initial-state runs
+    from higs_cli.loop.core import certificate_for_run  # the loop certificate's W along initial-state runs
 
     loop_cert = certificate_for_run(plant, ctrl, engine, override) if kind == "initial" else None
     err = stderr_console()
@@ -213,7 +213,7 @@ def scenario_defaults(kind, ctrl) -> tuple[str, dict, str]:
     if not isinstance(rec, dict) or rec.get("kind") not in ("pulse", "step"):
         return kind or "pulse", {}, ""
     if kind is None or kind == rec["kind"]:
-        from higs_cli.report.numbers import num
+        from higs_cli.numbers import num
 
         parts = ", ".join(f"{k} {num(rec[k])}" for k in ("frequency_hz", "duration_s", "amplitude") if k in rec)
         return rec["kind"], rec, f"{rec['kind']} from the controller file's design.scenario ({parts})"
@@ -250,9 +250,32 @@ def _certificate(plant):
     return None if cert is None else getattr(cert, "Y", None)
 
 
+def metrics_table(result: Any):
+    """A rich table: open vs closed loop per output, every number with its unit."""
+    from rich.table import Table
+
+    from higs_cli.numbers import num, vs_scale
+
+    def ms(v):
+        return "-" if v is None else num(v * 1e3, 4)
+
+    tab = Table(title=f"{result.scenario.kind} scenario, {result.engine} engine "
+                "(ts2%: worst 2 % settling after an edge; + = not settled by the next edge)", show_lines=False)
+    for col in ("out", "loop", "peak", "overshoot %", "ts2% [ms]", "rise [ms]", "IAE [unit*s]", "final"):
+        tab.add_column(col.replace("[", "\\["), justify="right" if col not in ("out", "loop") else "left", no_wrap=True)
+    for ol, cl in zip(result.metrics["open_loop"], result.metrics["closed_loop"]):
+        for name, m in (("open", ol), ("closed", cl)):
+            st = ms(m.settling_time_s) + ("" if m.settled in (None, True) else "+")
+            ovs = "-" if m.overshoot_pct is None else num(m.overshoot_pct, 3)
+            # a final value below the round-off of the run's peak is 0 (not 5.231e-61)
+            tab.add_row(esc(m.output) if name == "open" else "", name, num(m.peak), ovs, st, ms(m.rise_time_s),
+                        num(m.iae), vs_scale(m.final_value, max(ol.peak, cl.peak)))
+    return tab
+
+
+
 def _print(res, out, json_path, fmt="csv") -> None:
-    from higs_cli.report.numbers import num
-    from higs_cli.report.sim_report import metrics_table
+    from higs_cli.numbers import num
 
     con = stdout_console()
     print_table(metrics_table(res), con)
@@ -276,7 +299,7 @@ def _print(res, out, json_path, fmt="csv") -> None:
 
 def _viol(absolute, relative) -> str:
     """A violation with its relative size; relative values below 1e-12 are round-off: shown as 0."""
-    from higs_cli.report.numbers import num
+    from higs_cli.numbers import num
 
     if relative is None:
         return "0" if absolute <= 1e-300 else num(absolute, 3)
