@@ -12,7 +12,14 @@ from __future__ import annotations
 from enum import StrEnum
 
 
-class Verdict(StrEnum):
+class _Word(StrEnum):
+    """A member shown as its string everywhere, ``repr`` included (``res.verdict`` prints ``'ni'``)."""
+
+    def __repr__(self) -> str:
+        return repr(self.value)
+
+
+class Verdict(_Word):
     """The verdict of ``higs certify`` on a plant (``CertifyResult.verdict``)."""
 
     STRICTLY_NI = "strictly_ni"
@@ -22,7 +29,7 @@ class Verdict(StrEnum):
     NOT_NI = "not_ni"
 
 
-class LoopVerdict(StrEnum):
+class LoopVerdict(_Word):
     """The verdict of the loop certificate (``LoopCertificate.verdict``)."""
 
     CERTIFIED = "certified"
@@ -30,7 +37,7 @@ class LoopVerdict(StrEnum):
     NOT_CERTIFIED = "not_certified"
 
 
-class FamilyVerdict(StrEnum):
+class FamilyVerdict(_Word):
     """The verdict on a family of plants (every member of an uncertain plant)."""
 
     CERTIFIED = "certified"
@@ -38,7 +45,7 @@ class FamilyVerdict(StrEnum):
     UNDECIDED = "undecided"
 
 
-class Guarantee(StrEnum):
+class Guarantee(_Word):
     """The stability statement a design carries (``DesignResult.guarantee``).
 
     A design that states two things joins their keys with :data:`GUARANTEE_JOIN`
@@ -62,7 +69,7 @@ class Guarantee(StrEnum):
 GUARANTEE_JOIN = "+"
 
 
-class PoleClass(StrEnum):
+class PoleClass(_Word):
     """Where the data put a pole cluster (``PoleCluster.classification``), each within its round-off radius."""
 
     ORIGIN = "origin"

@@ -89,6 +89,7 @@ def test_members_are_their_strings():
     assert Verdict.NI == "ni" and {Verdict.NI: 1}["ni"] == 1 and f"{Verdict.NOT_NI}" == "not_ni"
     assert json.dumps({"verdict": LoopVerdict.NOT_CERTIFIED}) == '{"verdict": "not_certified"}'
     assert type(str(Verdict.UNDECIDED)) is str
+    assert repr(Verdict.NI) == "'ni'" and repr(PoleClass.DAMPED) == "'damped'"  # a REPL or a doctest shows the string
     assert [v.value for v in Verdict] == ["strictly_ni", "ni", "ni_within_precision", "undecided", "not_ni"]
 
 
