@@ -35,6 +35,7 @@ def _import_installed_package():
 _import_installed_package()
 
 from higs_cli.data import configs_dir, plants_dir  # noqa: E402
+
 PLANTS = plants_dir()    # bundled data, read from the installed package
 CONFIGS = configs_dir()
 MEMS_FILE = PLANTS / "mems_2dof.yaml"

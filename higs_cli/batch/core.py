@@ -42,7 +42,16 @@ DEFAULT_RESULTS = ".higs-batch.jsonl"
 
 
 from higs_cli.batch.discover import NoPlants, discover  # noqa: E402,F401 - public names of this module
-from higs_cli.batch.results import ResultsBusy, ResultsLog, file_hash, plant_digest, read_results, resumable, reusable, still_valid  # noqa: E402,F401
+from higs_cli.batch.results import (  # noqa: E402,F401
+    ResultsBusy,
+    ResultsLog,
+    file_hash,
+    plant_digest,
+    read_results,
+    resumable,
+    reusable,
+    still_valid,
+)
 
 
 # ---------------------------------------------------------------- the run

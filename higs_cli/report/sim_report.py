@@ -106,8 +106,8 @@ def settling_text(m: Any, digits: int = 3) -> str:
 
 def response_figure(result: Any, output_names):
     """Open vs closed loop per output: the full run, and a zoom on the worst-settling edge."""
-    from higs_cli.report.figures import subplots, suptitle, title
     from higs_cli.numbers import num
+    from higs_cli.report.figures import subplots, suptitle, title
 
     ol, cl = result.open_loop, result.closed_loop
     p = cl.y.shape[1]
@@ -153,8 +153,8 @@ def save_response_png(path: Path, result: Any, output_names) -> Path:
 
 def write_sim_report(folder: Path, result: Any, plant: Any, fmt: str = "csv", **context: Any) -> list[Path]:
     """Write report.md, report.html, response.png and the time series into ``folder``."""
-    from higs_cli.report.html_page import md_table, md_text, write_report_pages
     from higs_cli.numbers import num
+    from higs_cli.report.html_page import md_table, md_text, write_report_pages
 
     folder = Path(folder)
     written = [write_timeseries(folder / "timeseries", result, plant.input_names(), plant.output_names(), fmt),

@@ -13,7 +13,17 @@ from batch_helpers import PLANTS, SMALL, strip_volatile  # noqa: E402  (on sys.p
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from higs_cli.batch.core import HOOK_ENV, BatchOptions, NoPlants, ResultsLog, discover, file_hash, read_results, reusable, run_batch
+from higs_cli.batch.core import (
+    HOOK_ENV,
+    BatchOptions,
+    NoPlants,
+    ResultsLog,
+    discover,
+    file_hash,
+    read_results,
+    reusable,
+    run_batch,
+)
 from higs_cli.batch.steps import StepSkipped, parse_steps
 from higs_cli.batch.worker import Task, run_plant
 from higs_cli.errors import NegativeResult
