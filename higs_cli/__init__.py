@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import importlib
 import importlib.util
+import sys
+import types
 from typing import Any
 
 __version__ = "0.1.0"
@@ -30,7 +32,7 @@ _LAZY: dict[str, tuple[str, str]] = {
     "Implementation": ("higs_cli.plant", "Implementation"),
     "Controller": ("higs_cli.controller", "Controller"),
     "certify": ("higs_cli.api", "certify"),
-    "design": ("higs_cli.design", "__call__"),  # the package higs_cli.design, callable as higs_cli.api.design
+    "design": ("higs_cli.api", "design"),
     "simulate": ("higs_cli.api", "simulate"),
     "describing_function": ("higs_cli.api", "describing_function"),
     "frequency_response": ("higs_cli.api", "frequency_response"),
@@ -66,14 +68,27 @@ def __getattr__(name: str) -> Any:
         module, attr = _LAZY[name]
         if not _exists(module):
             raise AttributeError(f"module 'higs' has no attribute {name!r} ({module} is not installed)")
-        value = importlib.import_module(module)
-        value = value if attr == "__call__" else getattr(value, attr)
+        value = getattr(importlib.import_module(module), attr)
         globals()[name] = value  # later look-ups skip __getattr__
         return value
-    if not name.startswith("_") and _exists(f"higs.{name}"):  # subpackages: higs_cli.ni, higs_cli.codegen, ...
-        return importlib.import_module(f"higs.{name}")
+    if not name.startswith("_") and _exists(f"higs_cli.{name}"):  # subpackages: higs_cli.ni, higs_cli.codegen, ...
+        return importlib.import_module(f"higs_cli.{name}")
     raise AttributeError(f"module 'higs' has no attribute {name!r}")
 
 
 def __dir__() -> list[str]:
     return sorted([*__all__, "__version__"])
+
+
+class _Package(types.ModuleType):
+    """``higs_cli`` itself. Importing a subpackage makes Python bind it as an attribute of its parent;
+    ``higs_cli.design`` is the API function, so the subpackage of the same name (its core, reached by
+    ``from higs_cli.design import ...``) must not replace it."""
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        if name == "design" and isinstance(value, types.ModuleType):
+            return
+        super().__setattr__(name, value)
+
+
+sys.modules[__name__].__class__ = _Package

@@ -115,8 +115,8 @@ def design(plant: Any, options: Any = None, *, certify_result: Any = None,
     DesignResult
         The controller (``result.controller``), the LMI margins, the sweep, the guarantee label.
     """
-    from higs_cli.design import DesignOptions
-    from higs_cli.design.core import design as design_plant
+    from higs_cli.design.core import design_controller
+    from higs_cli.design.options import DesignOptions
     from higs_cli.sim.scenarios import Scenario
 
     opts = options if options is not None else DesignOptions()
@@ -130,7 +130,7 @@ def design(plant: Any, options: Any = None, *, certify_result: Any = None,
         if key in option_fields and np.ndim(option_fields[key]) == 0 and option_fields[key] is not None:
             option_fields[key] = (float(option_fields[key]),)
     opts = replace(opts, **option_fields).validate()
-    return design_plant(as_plant(plant), opts, certify_result=certify_result, progress=progress)
+    return design_controller(as_plant(plant), opts, certify_result=certify_result, progress=progress)
 
 
 def simulate(plant: Any, controller: Any, scenario: Any = "pulse", *, engine: str = "discrete",

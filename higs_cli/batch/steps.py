@@ -104,7 +104,8 @@ def step_design(plant: Plant, context: dict) -> dict:
     cert = context.get("certify")
     if cert is not None and str(cert.verdict) in ("not_ni", "undecided"):
         raise StepSkipped(f"plant is not certified NI (certify verdict {cert.verdict}): no HIGS design")
-    from higs_cli.design import DesignOptions, design
+    from higs_cli.design import DesignOptions
+    from higs_cli.design import design_controller as design
 
     if plant.ss is not None and plant.expect.get("design") != "designed":
         from higs_cli.design.core import _dc_gain_or_refuse

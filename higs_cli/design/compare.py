@@ -1,8 +1,8 @@
 """Time responses of the chosen design, the open loop and an optional reference design.
 
 Runs the full simulation API (:func:`higs_cli.sim.simulate`, discrete engine, the design's
-implementation), independently of the sweep's batch kernel: the report shows trajectories and
-metrics from this second path, and the summary states both.
+implementation), independently of the sweep's batch kernel; the design's own run is the one of
+:attr:`higs_cli.design.result.Delivered.run`, so the table repeats the delivered figures.
 """
 
 from __future__ import annotations
@@ -67,12 +67,18 @@ class Comparison:
 
 
 def compare_designs(plant: Plant, controller: Controller, scenario: Scenario,
-                    reference: Controller | None = None, reference_name: str = "") -> Comparison:
-    """Simulate the chosen design (and ``reference``) on ``scenario`` with the design's implementation."""
+                    reference: Controller | None = None, reference_name: str = "", *,
+                    designed: Any = None) -> Comparison:
+    """Simulate the chosen design (and ``reference``) on ``scenario`` with the design's implementation.
+
+    ``designed``: the design's run already made (``DesignResult.delivered.run``), reused as it is so
+    that the comparison shows the very figures the design reports.
+    """
     from higs_cli.sim import simulate
 
     imp = controller.implementation
-    designed = simulate(plant, controller, scenario, implementation=imp)
+    if designed is None:
+        designed = simulate(plant, controller, scenario, implementation=imp)
     ref_res, err = None, ""
     if reference is not None:
         try:

@@ -1,19 +1,25 @@
-"""`design` with the loop certificate: a guarantee for plants that are not NI (or NI only within precision).
+"""`design` with the loop certificate: a guarantee for plants that are not NI, and a second one for NI plants.
 
-After the NI-based design, the loop of the designed controller is certified (:func:`higs_cli.loop.certify_loop`,
-the sampled engine when the plant has a sample rate, else the continuous one). Certified: K_h as
-designed. Not certified: the largest certified scale c K_h (the certificate covers every omega_h, so
-the tuned omega_h stays). Neither: the old rule (refused unless forced).
+The loop certificate (:func:`higs_cli.loop.certify_loop`) holds for every omega_h at once, for the
+plant model as given: the continuous HIGS loop, or the sampled loop (exact ZOH, the plant's sample
+rate, delay and output limit) when the plant has an implementation block with a sample rate.
+
+Certified synthesis (a plant that is not NI, so the certificate is its only guarantee): the
+certified gain range of the LMI's K_h direction bounds the K_h search *before* omega_h is tuned
+(:func:`certified_cap`); the sweep then tunes omega_h for gains inside the certified set, and the
+delivered pair is certified again (:func:`check_delivered`). Nothing is scaled after the sweep.
 """
 
 from __future__ import annotations
 
-import dataclasses
+from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from higs_cli.controller import Controller
-from higs_cli.errors import NegativeResult
-from higs_cli.plant import Plant
+from higs_cli.errors import InputError, NegativeResult
+from higs_cli.plant import Implementation, Plant
 
 LOOP_GUARANTEES = {
     "loop_continuous": "asymptotic (exponential) stability for every omega_h guaranteed by the loop certificate "
@@ -24,21 +30,46 @@ LOOP_GUARANTEES = {
                      "S-procedure) for the plant model as given, sampled loop (exact ZOH, its sample rate and "
                      "delay, integrate-then-project)",
 }
-BOTH = {f"theorem+{k}": "two guarantees: asymptotic stability by the NI theorem (K_h^-1 - G(0) > 0 on a "
-        "certified NI plant), and " + v for k, v in LOOP_GUARANTEES.items()}
-NEARBY = {f"nearby_plant+{k}": "two statements: the NI theorem for the nearby NI plant within the printed "
-          "precision, and " + v for k, v in LOOP_GUARANTEES.items()}
 
 
-def loop_wanted(verdict: str, plant: Plant) -> bool:
-    """The loop certificate is tried for every model-based design (it is the only guarantee for not_ni)."""
-    return plant.ss is not None and verdict in ("not_ni", "undecided", "ni_within_precision", "ni", "strictly_ni")
+@dataclass(frozen=True)
+class LoopCheck:
+    """The loop certificate of the delivered controller (a summary of :class:`~higs_cli.loop.result.LoopCertificate`).
+
+    ``certified_gain_scale`` is the certified range of the LMI's K_h direction that bounded the K_h
+    search (certified synthesis), as a multiple of the LMI optimum; None when the range was not computed.
+    ``margin``: the continuous certificate's SPR margin, or for the sampled loop the decrease of its
+    W per sample (minus the largest eigenvalue of the decrease condition); None when not certified.
+    """
+
+    engine: str
+    certified: bool
+    margin: float | None
+    reason: str
+    certified_gain_scale: float | None = None
+    bands: tuple[str, ...] = ()
+
+    @property
+    def key(self) -> str:
+        return f"loop_{self.engine}"
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"engine": self.engine, "certified": self.certified, "margin": self.margin,
+                "reason": self.reason, "certified_gain_scale_of_lmi_optimum": self.certified_gain_scale,
+                "bands": list(self.bands)}
+
+
+def certificate_engine(plant: Plant, implementation: Implementation | None) -> str:
+    """``discrete`` when the plant (or the options) give a real sample rate, else ``continuous``.
+
+    A stand-in sweep rate is not the device's: the certificate is then for the continuous loop.
+    """
+    imp = plant.implementation.merged(implementation)
+    return "discrete" if imp.sample_rate_hz is not None else "continuous"
 
 
 def precheck(plant: Plant, verdict: str, summary: str = "") -> None:
-    """Refuse a not-NI plant at once when no loop certificate can exist (A not Hurwitz, D != 0, det A = 0)."""
-    import numpy as np
-
+    """Refuse a not-NI plant at once when no loop certificate can exist (A not Hurwitz, D != 0)."""
     ss = plant.ss
     why = ""
     if np.any(ss.D != 0):
@@ -54,67 +85,54 @@ def precheck(plant: Plant, verdict: str, summary: str = "") -> None:
                              "option designs anyway, labeled 'no stability guarantee'")
 
 
-def apply(plant: Plant, ctrl: Controller, guarantee: str, verdict: str, *, refuse: bool,
-          allow_scale: bool = True) -> tuple[Controller, str, Any, list[str], list[str]]:
-    """(controller, guarantee key, LoopCertificate or None, warnings, notes).
+def _certify(plant: Plant, ctype: str, k_h, engine: str, implementation: Implementation | None,
+             gain_range: bool) -> Any:
+    from higs_cli.loop import certify_loop
 
-    ``refuse``: the plant is not NI and not forced, so without a loop certificate the design fails.
-    ``allow_scale=False`` (a forced design): K_h stays as designed; the guarantee is the loop
-    certificate's only if that K_h itself is certified.
+    probe = Controller(type=ctype, k_h=tuple(float(k) for k in k_h), omega_h=(1.0,) * len(k_h),
+                       implementation=plant.implementation.merged(implementation))
+    return certify_loop(plant, probe, engine=engine, gain_range=gain_range)
+
+
+def certified_cap(plant: Plant, ctype: str, k_h, verdict: str, engine: str,
+                  implementation: Implementation | None) -> tuple[float, Any]:
+    """The certified gain range of the direction ``k_h``: the largest c <= 1 with c k_h certified.
+
+    Raises
+    ------
+    NegativeResult
+        cascade_higs, a plant the certificate does not apply to, or no certified scale at all.
     """
-    from higs_cli.errors import InputError
-    from higs_cli.loop import certify_loop, default_engine
-
-    warnings: list[str] = []
-    notes: list[str] = []
-    if ctrl.type == "cascade_higs":
-        if refuse:
-            raise NegativeResult(f"{plant.name}: certify verdict {verdict}; the loop certificate does not cover "
-                                 "cascade_higs and the NI theorem needs an NI plant: design refused")
-        return ctrl, guarantee, None, warnings, notes
-    engine = default_engine(plant, ctrl)
+    if ctype == "cascade_higs":
+        raise NegativeResult(f"{plant.name}: certify verdict {verdict}; the loop certificate does not cover "
+                             "cascade_higs and the NI theorem needs an NI plant: design refused")
     try:
-        cert = certify_loop(plant, ctrl, engine=engine)
+        cert = _certify(plant, ctype, k_h, engine, implementation, gain_range=True)
     except InputError as exc:  # e.g. a pole at the origin: the certificate does not apply
-        if refuse:
-            raise NegativeResult(f"{plant.name}: certify verdict {verdict}; loop certificate not applicable "
-                                 f"({exc.expected}): design refused") from None
-        notes.append(f"loop certificate not applicable: {exc.expected}")
-        return ctrl, guarantee, None, warnings, notes
-    key = f"loop_{engine}"
-    if not cert.certified and not allow_scale:
-        notes.append(f"loop certificate ({engine}): the designed K_h is not certified ({cert.reason}); "
-                     f"certified up to {cert.certified_gain_scale or 0:.4g} x K_h (forced design: K_h kept)")
-        return ctrl, guarantee, cert, warnings, notes
-    if not cert.certified:
-        c = cert.certified_gain_scale
-        if c is None or c <= 0:
-            if refuse:
-                raise NegativeResult(f"{plant.name}: certify verdict {verdict}; no loop certificate for any scale of "
-                                     f"K_h ({cert.reason}): design refused (the force option designs anyway)")
-            notes.append(f"loop certificate ({engine}): not certified ({cert.reason})")
-            return ctrl, guarantee, cert, warnings, notes
-        scaled = dataclasses.replace(ctrl, k_h=tuple(float(c * k) for k in ctrl.k_h))
-        cert2 = certify_loop(plant, scaled, engine=engine, gain_range=False)
-        if not cert2.certified:
-            if refuse:
-                raise NegativeResult(f"{plant.name}: certify verdict {verdict}; the scaled K_h could not be "
-                                     "certified: design refused")
-            return ctrl, guarantee, cert, warnings, notes
-        warnings.append(f"K_h scaled by {c:.4g} to the largest certified scale of the designed K_h "
-                        f"({', '.join(f'{k:.4g}' for k in ctrl.k_h)} -> {', '.join(f'{k:.4g}' for k in scaled.k_h)})")
-        ctrl, cert = scaled, cert2
-    notes.append(f"loop certificate ({engine} engine): certified, certified gain range up to "
-                 f"{cert.certified_gain_scale if cert.certified_gain_scale is not None else 1.0:.4g} x K_h")
-    # which multiplier carries each band replaces the per-band small-gain heuristic
-    for b in cert.bands:
-        notes.append(f"band {b.lo_rad_s:.4g}..{b.hi_rad_s:.4g} rad/s carried by the {b.carrier} multiplier "
-                     f"({'sector / circle-criterion part' if b.carrier == 'tau' else 'HIGS dissipation part'})")
-    if guarantee in ("none",):
-        warnings[:] = [w for w in warnings if not w.startswith("NO STABILITY GUARANTEE")]
-        return ctrl, key, cert, warnings, notes
-    # an NI-based guarantee keeps its key; the loop certificate is the second statement, in the notes and
-    # in the controller file's design block (loop_guarantee)
-    notes.append(f"second guarantee: {LOOP_GUARANTEES[key]}")
-    ctrl = dataclasses.replace(ctrl, extra={**ctrl.extra, "loop_guarantee": LOOP_GUARANTEES[key]})
-    return ctrl, guarantee, cert, warnings, notes
+        raise NegativeResult(f"{plant.name}: certify verdict {verdict}; loop certificate not applicable "
+                             f"({exc.expected}): design refused") from None
+    c = cert.certified_gain_scale
+    if cert.certified:
+        c = 1.0 if c is None else float(c)
+    if c is None or not c > 0:
+        raise NegativeResult(f"{plant.name}: certify verdict {verdict}; no loop certificate ({engine} engine) for "
+                             f"any scale of K_h ({cert.reason}): design refused (the force option designs anyway)")
+    return min(1.0, float(c)), cert
+
+
+def check_delivered(plant: Plant, ctrl: Controller, engine: str, implementation: Implementation | None,
+                    gain_scale: float | None = None) -> LoopCheck | None:
+    """The loop certificate of the delivered gains (None where it does not apply: cascade, pole at 0)."""
+    if ctrl.type == "cascade_higs" or plant.ss is None:
+        return None
+    try:
+        cert = _certify(plant, ctrl.type, ctrl.k_h, engine, implementation, gain_range=False)
+    except InputError:
+        return None
+    bands = tuple(f"band {b.lo_rad_s:.4g}..{b.hi_rad_s:.4g} rad/s carried by the {b.carrier} multiplier "
+                  f"({'sector / circle-criterion part' if b.carrier == 'tau' else 'HIGS dissipation part'})"
+                  for b in cert.bands)
+    margin = cert.spr_margin if cert.spr_margin is not None else \
+        (None if cert.decrease_max_eig is None else -float(cert.decrease_max_eig))
+    return LoopCheck(engine=engine, certified=bool(cert.certified), margin=margin if cert.certified else None,
+                     reason=str(cert.reason), certified_gain_scale=gain_scale, bands=bands)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections import Counter
 from dataclasses import dataclass, field
 from typing import Any
@@ -10,9 +11,8 @@ import numpy as np
 
 from higs_cli.controller import Controller
 from higs_cli.design.lmi import LmiResult
-from higs_cli.design.loop_guarantee import BOTH as _LOOP_BOTH
 from higs_cli.design.loop_guarantee import LOOP_GUARANTEES as _LOOP
-from higs_cli.design.loop_guarantee import NEARBY as _LOOP_NEARBY
+from higs_cli.design.loop_guarantee import LoopCheck
 from higs_cli.design.small_gain import NOTE as SMALL_GAIN_NOTE
 from higs_cli.design.small_gain import SmallGainBand
 from higs_cli.display import Display
@@ -30,12 +30,15 @@ GUARANTEES = {
                     "to the reported misfit",
 }
 GUARANTEES.update(_LOOP)
-GUARANTEES.update(_LOOP_BOTH)
-GUARANTEES.update(_LOOP_NEARBY)
+LOOP_TEXT = _LOOP
+FITTED_PREFIX = ("for the fitted NI model, not for the measured device (the model matches the data only to the "
+                 "reported misfit): ")
 # `higs design --fit` (higs_cli.fit.design_fit): the same statements, for the fitted model only
-GUARANTEES.update({f"fitted_model+{k}": "for the fitted NI model, not for the measured device (the model matches "
-                   "the data only to the reported misfit): " + v
-                   for k, v in list(GUARANTEES.items()) if k.startswith(("theorem+", "loop_"))})
+GUARANTEES.update({f"fitted_model+{k}": FITTED_PREFIX + v for k, v in _LOOP.items()})
+# Guarantee kinds and models of DesignResult.guarantees, strongest first: a guarantee for the model as
+# given (the loop certificate, then the NI theorem), for a fitted model, for a nearby plant, data only, none
+KIND_RANK = {"loop_certificate": 0, "ni_theorem": 1, "data_only": 2, "none": 3}
+MODEL_RANK = {"as_given": 0, "fitted_model": 1, "nearby_ni_plant": 2, "measured_data": 3, "none": 4}
 
 
 def fitted_guarantee(key: str) -> str:
@@ -103,6 +106,43 @@ class SweepOutcome:
         }
 
 
+@dataclass(frozen=True)
+class Delivered:
+    """The figures of the delivered controller, computed once from it (the single source of every number
+    the terminal, the reports, design.json and the controller file's ``design:`` block show).
+
+    A model: one run of :func:`higs_cli.sim.simulate` (sampled engine, the controller's implementation,
+    ``scenario``), exactly what ``higs simulate PLANT --controller FILE`` repeats. FRD data only: the
+    describing-function closed loop of :func:`higs_cli.freq.loop.frequency_response`, what ``higs freq``
+    repeats. ``outputs`` / ``open_loop``: one dict per output (``peak``, ``settling_time_s``, ...) or, for
+    FRD, per channel (``open_loop_peak_db``, ``closed_loop_peak_db``, ``reduction_db``).
+    """
+
+    kind: str                                  # "time_domain" | "frequency_domain"
+    engine: str                                # the simulate / freq engine: "discrete" | "continuous"
+    sample_rate_hz: float | None
+    sample_rate_source: str                    # "plant" | "options" | "stand-in" | "none"
+    delay_samples: int
+    scenario: Any = None                       # Scenario of the run (time domain)
+    outputs: tuple[dict[str, Any], ...] = ()
+    open_loop: tuple[dict[str, Any], ...] = ()
+    worst_settling_s: float | None = None      # None: an output did not settle
+    open_loop_worst_settling_s: float | None = None
+    score: float | None = None                 # the sweep's metric, on this run
+    lmi_margin: float = math.nan               # lambda_min(K^-1 - sym G(0)) of the delivered gains
+    dc_gain_increase: float = math.nan         # 1/(1 - lambda_max(K^1/2 G0 K^1/2)) of the delivered gains
+    run: Any = field(default=None, compare=False, repr=False)   # the SimResult / FreqResult (not serialized)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"kind": self.kind, "engine": self.engine, "sample_rate_hz": self.sample_rate_hz,
+                "sample_rate_source": self.sample_rate_source, "delay_samples": self.delay_samples,
+                "scenario": None if self.scenario is None else self.scenario.to_dict(),
+                "outputs": [dict(r) for r in self.outputs], "open_loop": [dict(r) for r in self.open_loop],
+                "worst_settling_s": self.worst_settling_s,
+                "open_loop_worst_settling_s": self.open_loop_worst_settling_s, "score": self.score,
+                "lmi_margin": self.lmi_margin, "dc_gain_increase": self.dc_gain_increase}
+
+
 @dataclass(frozen=True, repr=False)
 class DesignResult(Display):
     """What ``higs design`` decided and why (``to_dict()`` gives it as JSON data).
@@ -110,13 +150,17 @@ class DesignResult(Display):
     Attributes
     ----------
     controller : Controller
-        The designed controller (``k_h``, ``omega_h``, implementation).
+        The delivered controller (``k_h``, ``omega_h``, implementation).
     lmi : LmiResult
-        K_h from the LMI ``K_h^-1 - G(0) > 0``, with its margin checked after the solve.
+        K_h from the LMI ``K_h^-1 - G(0) > 0`` for the delivered gains, its margin checked after the solve.
     sweep : SweepOutcome or None
         The simulated omega_h sweep (None when omega_h was fixed or tuned from FRD data).
     certify_verdict, guarantee : str
-        The plant's certify verdict and the stability guarantee it gives (``guarantee_text``).
+        The plant's certify verdict and the key of its NI-based (or loop) guarantee (``guarantee_text``).
+    guarantees : tuple of dict
+        Every guarantee that holds, strongest first: ``{kind, engine, model, margin, text}``.
+    delivered : Delivered
+        Every figure of the delivered controller, from one run of it.
     dc_gain_increase : float
         Rise of the DC gain from an input disturbance in gain mode, ``1/(1 - lambda_max(G0 K_h))``.
     warnings, notes : tuple of str
@@ -134,13 +178,51 @@ class DesignResult(Display):
     warnings: tuple[str, ...] = ()
     notes: tuple[str, ...] = ()
     frd_tuning: Any = None
-    scenario: Any = None             # the Scenario the sweep scored (None without a sweep)
+    scenario: Any = None             # the Scenario the sweep scored and the delivered run used
     timings_s: dict[str, float] = field(default_factory=dict)
     small_gain: tuple[SmallGainBand, ...] = ()   # one per certify violation band (heuristic)
+    loop_check: LoopCheck | None = None          # the loop certificate of the delivered controller
+    delivered: Delivered | None = None
 
     @property
     def guarantee_text(self) -> str:
         return GUARANTEES[self.guarantee]
+
+    @property
+    def guarantees(self) -> tuple[dict[str, Any], ...]:
+        key = self.guarantee
+        fitted = key.startswith("fitted_model")
+        base = key.split("+", 1)[1] if key.startswith("fitted_model+") else key
+        model = "fitted_model" if fitted else "as_given"
+        out: list[dict[str, Any]] = []
+        lc = self.loop_check
+        if lc is not None and lc.certified:
+            text = LOOP_TEXT[lc.key]
+            out.append({"kind": "loop_certificate", "engine": lc.engine, "model": model, "margin": lc.margin,
+                        "text": FITTED_PREFIX + text if fitted else text})
+        if base in ("theorem", "fitted_model"):
+            out.append({"kind": "ni_theorem", "engine": "continuous", "model": model, "margin": self.lmi.margin,
+                        "text": GUARANTEES["fitted_model" if fitted else "theorem"]})
+        elif base == "nearby_plant":
+            out.append({"kind": "ni_theorem", "engine": "continuous", "model": "nearby_ni_plant",
+                        "margin": self.lmi.margin, "text": GUARANTEES["nearby_plant"]})
+        elif base == "data_only" and not out:
+            out.append({"kind": "data_only", "engine": "describing_function", "model": "measured_data",
+                        "margin": None, "text": GUARANTEES["data_only"]})
+        if not out:
+            out.append({"kind": "none", "engine": None, "model": "none", "margin": None, "text": GUARANTEES["none"]})
+        out.sort(key=lambda g: (MODEL_RANK[g["model"]], KIND_RANK[g["kind"]]))
+        return tuple(out)
+
+    @property
+    def headline(self) -> str:
+        """The strongest guarantee that holds, as one sentence."""
+        return self.guarantees[0]["text"]
+
+    @property
+    def headline_kind(self) -> str:
+        g = self.guarantees[0]
+        return g["kind"] if g["model"] in ("as_given", "fitted_model") or g["kind"] != "ni_theorem" else "nearby_plant"
 
     def to_dict(self) -> dict[str, Any]:
         c = self.controller
@@ -148,10 +230,13 @@ class DesignResult(Display):
             "plant": self.plant,
             "controller": {"type": c.type, "k_h": list(c.k_h), "omega_h": list(c.omega_h),
                            "implementation": c.to_dict().get("implementation")},
+            "guarantees": [dict(g) for g in self.guarantees],
+            "delivered": None if self.delivered is None else self.delivered.to_dict(),
             "lmi": self.lmi.to_dict(),
             "sweep": self.sweep.to_dict() if self.sweep is not None else None,
             "certify_verdict": self.certify_verdict,
             "guarantee": self.guarantee, "guarantee_text": self.guarantee_text,
+            "loop_check": None if self.loop_check is None else self.loop_check.to_dict(),
             "dc_gain_increase": self.dc_gain_increase,
             "omega_method": self.omega_method,
             "scenario": self.scenario.to_dict() if self.scenario is not None else None,
@@ -165,32 +250,44 @@ def _num(x: float) -> float:
     return float(f"{float(x):.10g}")
 
 
+def _opt_num(x: Any) -> float | None:
+    return None if x is None or not math.isfinite(float(x)) else _num(x)
+
+
 def controller_yaml(result: DesignResult, *, tool_version: str = "") -> str:
     """The controller file (format of ``configs/mems_2dof_paper.yaml``) with a ``design:`` block.
 
+    Every figure of the ``design:`` block is the delivered controller's (``result.delivered``).
     Numbers carry 10 significant digits, enough that the file reproduces the checked margin.
     """
     import yaml
 
     c = result.controller
-    sw = result.sweep
-    chosen = sw.chosen_dict() if sw is not None else None
+    d = result.delivered
     design: dict[str, Any] = {
         "tool": f"higs design {tool_version}".strip(),
         "plant": result.plant,
         "certify_verdict": result.certify_verdict,
-        "guarantee": result.guarantee_text,
-        **({"loop_guarantee": c.extra["loop_guarantee"]} if "loop_guarantee" in c.extra else {}),
+        "guarantee": result.headline,
+        "guarantees": [{k: (_opt_num(v) if k == "margin" else v) for k, v in g.items() if k != "text"}
+                       for g in result.guarantees],
         "lmi_objective": result.lmi.objective,
         "lmi_margin": _num(result.lmi.margin),
         "gain_fraction": _num(result.lmi.gain_fraction),
         "dc_gain_increase": _num(result.dc_gain_increase),
         "omega_method": result.omega_method,
     }
-    if chosen is not None:
-        design["metric"] = sw.metric
-        design["score"] = _num(chosen["score"])
-        design["scenario"] = sw.context.get("scenario", {})
+    if "loop_guarantee" in c.extra:
+        design["loop_guarantee"] = c.extra["loop_guarantee"]
+    if d is not None and d.kind == "time_domain":
+        if result.sweep is not None:
+            design["metric"] = result.sweep.metric
+            design["score"] = _opt_num(d.score)
+        design["worst_settling_s"] = _opt_num(d.worst_settling_s)
+        design["open_loop_worst_settling_s"] = _opt_num(d.open_loop_worst_settling_s)
+        design["scenario"] = d.scenario.to_dict()
+    if d is not None:
+        design["sample_rate_source"] = d.sample_rate_source
     data: dict[str, Any] = {
         "name": c.name or f"{result.plant}_design",
         "description": f"higs design for {result.plant}: K_h by the LMI ({result.lmi.objective}), "
@@ -204,6 +301,9 @@ def controller_yaml(result: DesignResult, *, tool_version: str = "") -> str:
     data["design"] = design
     head = "# Written by `higs design`. The stability statement below is the tool's, with its reasons\n" \
            "# in the design report; K_h was checked independently after the LMI solve.\n"
+    if d is not None and d.sample_rate_source == "stand-in":
+        head += ("# implementation.sample_rate_hz is a STAND-IN (the plant file sets no rate; design.sample_rate_source):\n"
+                 "# set the device's rate before running this controller; higs codegen refuses it without --sample-rate-hz.\n")
     from higs_cli.io.serialize import to_jsonable
 
     return head + yaml.safe_dump(to_jsonable(data), sort_keys=False, default_flow_style=None, width=100)

@@ -62,7 +62,7 @@ def design_on_fit(plant: Plant, options: Any, *, fit_options: dict[str, Any] | N
     NegativeResult
         The fitted model is not certified NI (then no guarantee can be stated).
     """
-    from higs_cli.design import design
+    from higs_cli.design import design_controller as design
     from higs_cli.fit import fit_frd
     from higs_cli.freq.loop import frequency_response
 

@@ -7,7 +7,8 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from higs_cli.design import DesignOptions, controller_yaml, design
+from higs_cli.design import DesignOptions, controller_yaml
+from higs_cli.design import design_controller as design
 from higs_cli.design.lmi import gain_report
 from higs_cli.errors import InputError, NegativeResult
 from higs_cli.lti import dc_gain
@@ -50,7 +51,15 @@ def test_mems_design_meets_done_criteria(mems_plant, paper_controller, mems_desi
     assert ours <= paper
     # the sweep kernel and the single-run engine agree on the chosen point
     assert np.max(r.sweep.chosen_dict()["settling_time_s"]) == pytest.approx(ours, abs=1.5 / 80000)
-    assert r.guarantee == "nearby_plant" and any("nearby NI plant" in w for w in r.warnings)
+    # NI only within precision: the NI theorem covers a nearby plant, the loop certificate the printed model,
+    # so that one comes first; certify_loop on the printed model (a second run) confirms it
+    assert r.guarantee == "nearby_plant" and any("nearby NI plant" in n for n in r.notes)
+    assert [(g["kind"], g["model"]) for g in r.guarantees] == [("loop_certificate", "as_given"),
+                                                               ("ni_theorem", "nearby_ni_plant")]
+    assert r.headline == r.guarantees[0]["text"] and "for the plant model as given" in r.headline
+    from higs_cli.loop import certify_loop
+
+    assert certify_loop(mems_plant, r.controller, engine="discrete", gain_range=False).certified
     assert r.controller.implementation.sample_rate_hz == 80000
 
 

@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from higs_cli.design import DesignOptions, design
+from higs_cli.design import DesignOptions
+from higs_cli.design import design_controller as design
 from higs_cli.design.small_gain import NOTE, higs_gain_bound, small_gain_bands, sup_sigma_frd, sup_sigma_model
 from higs_cli.lti import freqresp
 from higs_cli.plant import FrequencyData, Plant, StateSpace
@@ -124,7 +125,7 @@ def test_spillover_wrong_sign_mode_band_is_reported():
 def test_cli_prints_one_line_per_band():
     from higs_cli.cli.app import app
 
-    res = CliRunner().invoke(app, ["design", str(SPILLOVER_FILE), "--force", "-q"], terminal_width=400)
+    res = CliRunner().invoke(app, ["design", str(SPILLOVER_FILE), "--force"], terminal_width=400)
     assert res.exit_code == 0, res.output
     lines = [ln for ln in res.stdout.splitlines() if ln.strip().startswith("band ")]
     assert len(lines) == 1 and "k_max sup sigma_max(G)" in lines[0] and "not a proof" in res.stdout

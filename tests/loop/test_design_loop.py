@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from higs_cli.design import DesignOptions, design
+from higs_cli.design import DesignOptions
+from higs_cli.design import design_controller as design
 from higs_cli.io.files import load_plant
 from higs_cli.loop import certify_loop
 

@@ -102,7 +102,7 @@ def register(app: typer.Typer) -> None:
         max_overshoot: Optional[float] = typer.Option(None, "--max-overshoot", metavar="PCT", help="Reject points whose overshoot exceeds this (%)."),
         refine: int = typer.Option(3, "--refine", metavar="N", help="Refinement rounds around the best point."),
         force: bool = typer.Option(False, "--force", help="Design even if certify says not_ni (labeled: no stability guarantee)."),
-        quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar; summary only."),
+        quiet: bool = typer.Option(False, "--quiet", "-q", help="Print only the result line (no progress, tables, notes)."),
         fit: bool = typer.Option(False, "--fit", help="Fit an NI model to the plant's FRD data (as higs fit) and design "
                                  "on it: the guarantee is for the model; the loop on the data is reported next to it."),
     ) -> None:
@@ -142,35 +142,33 @@ def register(app: typer.Typer) -> None:
             refine_rounds=refine, force=force).validate()
         err = stderr_console()
         fit_design = None
+        progress = _progress(err, quiet)
         if fit:
             from dataclasses import replace as _replace
 
             from higs_cli.fit.design_fit import design_on_fit
 
-            fit_design = design_on_fit(plant, opts, progress=None if quiet else _bar_progress(err))
+            fit_design = design_on_fit(plant, opts, progress=progress)
             result = fit_design.design
             plant = _replace(plant, ss=fit_design.fit.plant.ss)  # simulate, compare and report on the model
         else:
-            from higs_cli.design import warmup
+            from higs_cli.api import design
 
-            # empty numba cache (first run after install): compile the sweep/comparison kernels on the
-            # idle core while certify runs; results do not depend on it
-            compares = report is not None or ref is not None
-            helper = warmup.start_for_design(plant, opts, closed_loop=compares)
-            try:
-                result = _run(plant, opts, quiet, err, before_sweep=lambda: warmup.wait_for(helper, "sweep"))
-                if compares:
-                    warmup.wait(helper)  # the comparison below loads the closed-loop kernel the helper compiled
-            finally:
-                warmup.stop(helper)
+            if progress is not None:
+                progress(0, 0, "certify + K_h LMI")
+            result = design(plant, opts, progress=progress)
+        if progress is not None:
+            progress(0, 0, "")  # the end: a live bar closes
         comparison = None
         if plant.ss is None and ref is not None:
             err.print("[yellow]warning:[/] --compare needs a state-space model to simulate; skipped for this FRD-only plant")
-        if result.scenario is not None and (report is not None or ref is not None):
+        d = result.delivered
+        if d is not None and d.kind == "time_domain":
             from higs_cli.design.compare import compare_designs
 
-            comparison = compare_designs(plant, result.controller, result.scenario, ref,
-                                         reference_name=(ref.name or compare.stem) if ref is not None else "")
+            comparison = compare_designs(plant, result.controller, d.scenario, ref if plant.ss is not None else None,
+                                         reference_name=(ref.name or compare.stem) if ref is not None else "",
+                                         designed=d.run)
         from higs_cli.design import controller_yaml
         from higs_cli.io.atomic import write_text
 
@@ -191,6 +189,9 @@ def register(app: typer.Typer) -> None:
 
             with report_folder(report) as folder:  # a failure leaves no half-written folder
                 write_report(folder, plant, result, opts, comparison)
+        if quiet:
+            stdout_console().print(esc(result_line(result, out)), highlight=False, soft_wrap=True)
+            return
         if ref_note:
             err.print(f"note: {esc(ref_note)}")
         for msg in result.warnings:
@@ -200,27 +201,67 @@ def register(app: typer.Typer) -> None:
         if fit_design is not None:
             _fit_summary(fit_design)
 
-    def _run(plant, opts, quiet, err, before_sweep=None):
-        from higs_cli.design import design
 
-        if quiet:
-            return design(plant, opts, before_sweep=before_sweep)
-        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+def _progress(err, quiet: bool):
+    """The sweep's progress on stderr: a live bar on a terminal, one line per stage in a pipe or log,
+    nothing with -q. Called as progress(done, total, label); label "" closes the bar."""
+    if quiet:
+        return None
+    if not err.is_terminal:
+        seen: set[str] = set()
 
-        with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-                      console=err, transient=True) as bar:
-            tasks: dict[str, int] = {}
-            # certify and the K_h LMI run before the first sweep point: say so instead of a silent wait
-            first = bar.add_task("certify + K_h LMI", total=None)
+        def lines(done: int, total: int, label: str) -> None:
+            if label and label not in seen:
+                seen.add(label)
+                err.print(f"{label}" + (f": {total} runs" if total else "") + "...", highlight=False)
+                err.file.flush()
 
-            def progress(done: int, total: int, label: str) -> None:
-                if first in bar.task_ids:
-                    bar.remove_task(first)
-                if label not in tasks:
-                    tasks[label] = bar.add_task(f"sweep: {label}", total=total)
-                bar.update(tasks[label], completed=done, total=total)
+        return lines
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-            return design(plant, opts, progress=progress, before_sweep=before_sweep)
+    bar = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                   console=err, transient=True)
+    tasks: dict[str, int] = {}
+
+    def live(done: int, total: int, label: str) -> None:
+        if not label:
+            bar.stop()
+            return
+        if not tasks:
+            bar.start()
+        if label not in tasks:
+            for t in list(tasks.values()):  # a new stage: the previous one is done
+                bar.update(t, visible=False)
+            tasks[label] = bar.add_task(label if not total else f"sweep: {label}", total=total or None)
+        bar.update(tasks[label], completed=done, total=total or None)
+
+    return live
+
+
+def result_line(result, out) -> str:
+    """The one line of ``higs design -q``: the controller, its strongest guarantee, its settling."""
+    c = result.controller
+    g = result.guarantees[0]
+    what = {"loop_certificate": f"loop certificate ({g['engine']})", "ni_theorem": "NI theorem",
+            "data_only": "data only, no stability guarantee", "none": "no stability guarantee"}[g["kind"]]
+    model = {"as_given": "for the model as given", "nearby_ni_plant": "for a nearby NI plant",
+             "fitted_model": "for the fitted model", "measured_data": "", "none": ""}[g["model"]]
+    d = result.delivered
+    perf = ""
+    if d is not None and d.kind == "time_domain":
+        perf = f"; settling {_settling(d.worst_settling_s)} (open loop {_settling(d.open_loop_worst_settling_s)})"
+    elif d is not None and d.outputs:
+        perf = f"; DF peak reduction {min(r['reduction_db'] for r in d.outputs):.2f} dB (worst channel)"
+    rate = " [stand-in sample rate]" if d is not None and d.sample_rate_source == "stand-in" else ""
+    return (f"{result.plant}: {c.type} k_h=[{', '.join(f'{k:.6g}' for k in c.k_h)}] "
+            f"omega_h=[{', '.join(f'{w:.6g}' for w in c.omega_h)}] rad/s; {what} {model}".rstrip()
+            + perf + rate + (f"; wrote {out}" if out is not None else ""))
+
+
+def _settling(v) -> str:
+    if v is None:
+        return "not settled"
+    return f"{v * 1e3:.4g} ms" if v < 1.0 else f"{v:.4g} s"
 
 
 def _find_reference(plant_file: Path, plant):
@@ -253,18 +294,6 @@ def _fmt(v, unit: str = "", scale: float = 1.0, digits: int = 4) -> str:
     return f"{v * scale:.{digits}g}{unit}"
 
 
-def _bar_progress(err):
-    """A progress callback printing one line per sweep stage (no live bar: the fit runs first)."""
-    seen: set[str] = set()
-
-    def progress(done: int, total: int, label: str) -> None:
-        if label not in seen:
-            seen.add(label)
-            err.print(f"[dim]sweep: {label} ({total} runs)[/]")
-
-    return progress
-
-
 def _fit_summary(fd) -> None:
     from rich.table import Table
 
@@ -285,37 +314,38 @@ def _fit_summary(fd) -> None:
 def _summary(result, comparison, out, report) -> None:
     from rich.table import Table
 
+    from higs_cli.cli.tables import print_table
+
     con = stdout_console()
     c = result.controller
-    style = {"theorem": "green", "nearby_plant": "yellow", "none": "bold red", "data_only": "bold red",
-             "fitted_model": "yellow"}.get(result.guarantee.split("+")[0], "bold red")
     con.print(f"[bold]{esc(result.plant)}[/]: {c.type}, certify verdict [bold]{result.certify_verdict}[/]")
-    con.print(f"[{style}]{esc(result.guarantee_text)}[/]")
+    gs = result.guarantees
+    style = {"loop_certificate": "green", "ni_theorem": "green", "data_only": "bold red", "none": "bold red"}
+    for n, g in enumerate(gs):
+        color = "yellow" if g["model"] in ("nearby_ni_plant", "fitted_model") else style[g["kind"]]
+        con.print(f"[{color}]{'' if n == 0 else 'also: '}{esc(g['text'])}[/]")
     t = Table(show_header=True, header_style="bold")
     t.add_column("channel")
     t.add_column("k_h", justify="right")
     t.add_column("omega_h \\[rad/s]", justify="right")
     for i, (k, w) in enumerate(zip(c.k_h, c.omega_h)):
         t.add_row(f"H{i + 1}" if c.type == "cascade_higs" else str(i + 1), f"{k:.6g}", f"{w:.6g}")
-    from higs_cli.cli.tables import print_table
-
     print_table(con, t)
     L = result.lmi
-    con.print(f"LMI {L.objective} ({L.solver}: {L.status}); checked margin lambda_min(K^-1 - G0) = {L.margin:.4g}; "
-              f"gain fraction {L.gain_fraction:.3g}; DC-gain increase {result.dc_gain_increase:.3g}x")
+    con.print(f"LMI {L.objective} ({L.solver}: {L.status}); delivered gains: margin lambda_min(K^-1 - G0) = "
+              f"{L.margin:.4g}; gain fraction {L.gain_fraction:.3g} of the LMI optimum; DC-gain increase "
+              f"{result.dc_gain_increase:.3g}x")
     sw = result.sweep
+    d = result.delivered
     if sw is not None and sw.chosen is not None:
-        ch = sw.chosen_dict()
         rej = sw.rejected_counts()
-        def score(v):
-            return "-" if v is None else (f"{v * 1e3:.4g} ms" if sw.metric == "settling" else f"{v:.4g}")
-
-
-        rob = "; ".join(f"+-{float(v.get('radius', r)) * 100:g} % {v.get('parameter', 'omega_h')}: worst "
-                        f"{score(v['worst_score'])}" + (f" ({v['rejected']} rejected)" if v.get("rejected") else "")
-                        for r, v in sw.robustness.items())
         con.print(f"omega_h sweep: {sw.n_runs} runs ({', '.join(f'{n} {r}' for r, n in rej.items()) or 'none rejected'}), "
-                  f"metric {sw.metric}: chosen {score(ch['score'])}" + (f" ({rob})" if rob else ""))
+                  f"metric {sw.metric}")
+    if d is not None and d.kind == "time_domain":
+        sc = d.scenario
+        con.print(f"delivered controller on the {sc.kind} scenario ({sc.frequency_hz:g} Hz, {sc.duration_s:g} s; "
+                  f"sampled at {d.sample_rate_hz:g} Hz{' [stand-in rate]' if d.sample_rate_source == 'stand-in' else ''}): "
+                  f"worst-output settling {_settling(d.worst_settling_s)}, open loop {_settling(d.open_loop_worst_settling_s)}")
     if result.small_gain:
         from higs_cli.design.small_gain import NOTE, describe
 
@@ -326,7 +356,6 @@ def _summary(result, comparison, out, report) -> None:
     for n in result.notes:
         con.print(f"[dim]note: {esc(n)}[/]")
     if comparison is not None:
-        from higs_cli.cli.tables import print_table
         from higs_cli.report.numbers import num
 
         ct = Table(title=f"{comparison.scenario.kind} response (simulate, discrete engine; positive feedback: "
@@ -335,12 +364,21 @@ def _summary(result, comparison, out, report) -> None:
             ct.add_column(col.replace("[", "\\["), justify="right" if col not in ("design", "output") else "left",
                           no_wrap=True, overflow="fold")
         for r in comparison.rows():
-            st = _fmt(r["settling_time_s"], "", 1e3) + ("" if r.get("settled") in (None, True) else "+")
+            st = "not settled" if not r.get("settled", True) else _fmt(r["settling_time_s"], "", 1e3)
             ct.add_row(esc(r["design"]), esc(r["output"]), num(r.get("peak")), st, _fmt(r["overshoot_pct"], "", 1, 3),
-                       _fmt(r["iae"]), "-" if r.get("dc_gain_ratio") is None else f"{num(r['dc_gain_ratio'], 3)}x")
+                       _fmt(r["iae"]), "-" if r.get("dc_gain_ratio") is None else f"{num(r['dc_gain_ratio'], 4)}x")
         print_table(con, ct)
         if comparison.reference_error:
             con.print(f"[red]reference design: {esc(comparison.reference_error)}[/]")
+    elif d is not None and d.kind == "frequency_domain":
+        ft = Table(title=f"describing-function closed loop of the delivered controller ({d.engine} HIGS)",
+                   header_style="bold")
+        for col in ("source", "channel", "OL peak dB", "CL peak dB", "reduction dB"):
+            ft.add_column(col, justify="left" if col in ("source", "channel") else "right")
+        for r in d.outputs:
+            ft.add_row(esc(r["source"]), esc(r["output"]), f"{r['open_loop_peak_db']:.2f}",
+                       f"{r['closed_loop_peak_db']:.2f}", f"{r['reduction_db']:.2f}")
+        print_table(con, ft)
     if out is not None:
         con.print(f"controller file: {esc(out)}")
     if report is not None:
