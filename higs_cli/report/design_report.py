@@ -13,8 +13,18 @@ import numpy as np
 from higs_cli.io.atomic import save_figure, write_json, write_text
 
 
-def _ms(v: float | None) -> str:
-    return "-" if v is None or not math.isfinite(v) else f"{v * 1e3:.3g} ms"
+def _ms(v: float | None, settled: bool = True) -> str:
+    if not settled:
+        return "not settled"
+    if v is None or not math.isfinite(v):
+        return "-"
+    return f"{v * 1e3:.4g} ms" if v < 1.0 else f"{v:.4g} s"
+
+
+GUARANTEE_KIND = {"loop_certificate": "loop certificate", "ni_theorem": "NI theorem", "data_only": "data only",
+                  "none": "none"}
+GUARANTEE_MODEL = {"as_given": "the model as given", "nearby_ni_plant": "a nearby NI plant (within the printed "
+                   "precision)", "fitted_model": "the fitted model", "measured_data": "the measured data", "none": "-"}
 
 
 def sweep_figure(result: Any, names: tuple[str, ...], reference: Any = None):
@@ -120,31 +130,42 @@ def response_figure(comparison: Any, names: tuple[str, ...]):
 
 
 def narrative(plant: Any, result: Any, comparison: Any | None) -> list[tuple[str, str]]:
-    """(heading, paragraph) pairs explaining the choice."""
+    """(heading, paragraph) pairs explaining the choice; every figure is the delivered controller's."""
     L = result.lmi
     c = result.controller
-    out = [("Guarantee", f"certify verdict **{result.certify_verdict}**: {result.guarantee_text}.")]
+    d = result.delivered
+    gs = result.guarantees
+    lines = []
+    for g in gs:
+        margin = "" if g["margin"] is None else f", margin {g['margin']:.4g}"
+        engine = "" if g["engine"] is None else f", {g['engine']} engine"
+        lines.append(f"- **{GUARANTEE_KIND[g['kind']]}** for {GUARANTEE_MODEL[g['model']]}{engine}{margin}: {g['text']}")
+    out = [("Guarantees", f"certify verdict **{result.certify_verdict}**; the guarantees that hold, strongest first:\n\n"
+            + "\n".join(lines))]
     binding = max(L.requirements, key=lambda r: r.load)
     gains = ", ".join(f"{k:.4g}" for k in c.k_h)
     kh_txt = (f"K_h by the LMI K_h^-1 - sym G(0) >= {L.margin_required:g} I with the DC-gain increase bounded by "
               f"{L.max_dc_gain_increase:g}x, objective {L.objective} (Clarabel status {L.status}, which by itself "
               f"proves nothing). The largest equal gain the bare stability LMI allows is "
               f"1/lambda_max(sym G(0)) = {L.equal_gain_bound:.5g}. The requirement closest to its boundary is "
-              f"'{binding.name}' (load {binding.load:.4g}; 1 = on the boundary). The design uses "
+              f"'{binding.name}' (load {binding.load:.4g}; 1 = on the boundary). The delivered controller uses "
               f"{L.gain_fraction:.3g} of the optimum: k_h = {gains}. "
-              f"Independent check of the final gains: lambda_min(K^-1 - sym G(0)) = {L.margin:.4g} > 0; DC gain from "
-              f"an input disturbance rises by {result.dc_gain_increase:.3g}x in gain mode.")
+              f"Independent check of the delivered gains: lambda_min(K^-1 - sym G(0)) = {L.margin:.4g}; DC gain from "
+              f"an input disturbance rises by up to {result.dc_gain_increase:.3g}x in gain mode.")
     if L.backoff < 1.0:
         kh_txt += f" The solver's point sat on a boundary and was scaled by {L.backoff:.9f} to lie strictly inside."
+    lc = result.loop_check
+    if lc is not None and lc.certified_gain_scale is not None:
+        kh_txt += (f" Certified synthesis: the plant is not NI, so the loop certificate ({lc.engine} engine) is the "
+                   f"guarantee; the K_h search ran inside its certified gain range, and the delivered k_h "
+                   f"({L.gain_fraction:.4g} of the LMI optimum) is certified again.")
     out.append(("Gains", kh_txt))
     sw = result.sweep
     if sw is not None:
-        ch = sw.chosen_dict()
         ref = sw.context.get("first_resonance_rad_s", [])
         rel = ", ".join(f"{w / r:.3g}" for w, r in zip(c.omega_h, ref)) if ref else ""
         imp = sw.context.get("implementation", {})
         rej = sw.rejected_counts()
-        ol = max(np.asarray(sw.open_loop["settling_time_s"], float))
         txt = (f"omega_h by a simulated sweep: {sw.n_runs} runs of the sampled loop at "
                f"{imp.get('sample_rate_hz', 0):g} Hz (delay {imp.get('delay_samples', 0)} samples) on the "
                f"{sw.context.get('scenario', {}).get('kind')} scenario, grid ({sw.layout}) log-spaced around "
@@ -152,11 +173,8 @@ def narrative(plant: Any, result: Any, comparison: Any | None) -> list[tuple[str
                f"acts through omega_h / (k_h omega)), gain scaling "
                f"{'fixed' if len(sw.gain_fractions) == 1 else 'swept jointly over ' + ', '.join(f'{f:g}' for f in sw.gain_fractions)}, "
                f"then refined around the best point. Rejected: "
-               f"{', '.join(f'{n} {r}' for r, n in rej.items()) or 'none'}. Metric {sw.metric}: the chosen "
-               f"omega_h = {', '.join(f'{w:.5g}' for w in c.omega_h)} rad/s ({rel} x resonance) scores "
-               f"{ch['score']:.4g}; worst-output settling {_ms(float(np.max(ch['settling_time_s'])))} against "
-               f"{_ms(ol)} in open loop. omega_h does not enter the stability condition, so the sweep can only "
-               f"change performance, not the guarantee.")
+               f"{', '.join(f'{n} {r}' for r, n in rej.items()) or 'none'}. The delivered "
+               f"omega_h = {', '.join(f'{w:.5g}' for w in c.omega_h)} rad/s ({rel} x resonance).")
         for r, v in sw.robustness.items():
             worst = v.get("worst_score")
             val = _ms(worst) if (sw.metric == "settling" and worst is not None) else \
@@ -170,9 +188,28 @@ def narrative(plant: Any, result: Any, comparison: Any | None) -> list[tuple[str
                     "describing-function closed loop; a quasi-linear argument, not a simulation or a guarantee."))
     else:
         out.append(("Integrator frequencies", "omega_h fixed on the command line."))
-    if comparison is not None:
+    if d is not None and d.kind == "time_domain":
+        sc = d.scenario
+        stand_in = (" **This rate is a stand-in** (the plant file sets no implementation.sample_rate_hz): the "
+                    "controller file marks it design.sample_rate_source: stand-in, and higs codegen refuses it "
+                    "without --sample-rate-hz." if d.sample_rate_source == "stand-in" else "")
+        txt = (f"One run of the delivered controller (the simulate API, sampled at {d.sample_rate_hz:g} Hz, delay "
+               f"{d.delay_samples} samples, on the {sc.kind} scenario at {sc.frequency_hz:g} Hz over "
+               f"{sc.duration_s:.4g} s; `higs simulate PLANT --controller FILE` repeats it): worst-output settling "
+               f"{_ms(d.worst_settling_s, d.worst_settling_s is not None)} against "
+               f"{_ms(d.open_loop_worst_settling_s, d.open_loop_worst_settling_s is not None)} in open loop"
+               + (f"; {sw.metric} score {d.score:.4g}" if sw is not None and d.score is not None else "")
+               + ". omega_h does not enter the stability conditions, so the sweep changes performance, not the "
+               "guarantee." + stand_in)
+        out.append(("Delivered controller", txt))
+    elif d is not None:
+        worst = min((r["reduction_db"] for r in d.outputs), default=float("nan"))
+        out.append(("Delivered controller", f"describing-function closed loop of the delivered controller on the "
+                    f"data ({d.engine} HIGS; `higs freq PLANT --controller FILE` repeats it): worst peak "
+                    f"reduction {worst:.2f} dB."))
+    if comparison is not None and (comparison.reference is not None or comparison.reference_error):
         dset = comparison.worst_settling("designed")
-        txt = f"Second path (the simulate API, not the sweep kernel): worst-output settling {_ms(dset)} for the design"
+        txt = f"Worst-output settling {_ms(dset)} for the delivered controller"
         if comparison.reference is not None:
             rset = comparison.worst_settling("reference")
             if dset is not None and rset is not None and dset < rset:
@@ -190,7 +227,7 @@ def narrative(plant: Any, result: Any, comparison: Any | None) -> list[tuple[str
         out.append(("Comparison", txt + "."))
     sg = getattr(result, "small_gain", ())
     carriers = [n for n in result.notes if n.startswith("band ") and "multiplier" in n]
-    if "loop_" in str(getattr(result, "guarantee", "")):
+    if any(g["kind"] == "loop_certificate" for g in result.guarantees):
         # the loop certificate proves the hybrid loop; it replaces the per-band small-gain heuristic
         out.append(("Loop certificate", "the closed loop is certified (docs/loop_certificate.md); which multiplier "
                     "carries each frequency band: " + ("; ".join(carriers) if carriers else
@@ -219,9 +256,9 @@ def _table(comparison: Any) -> list[list[str]]:
     rows = [["design", "output", "peak", "worst 2 % settling", "overshoot [%]", "IAE", "DC gain x open loop"]]
     for r in comparison.rows():
         dc = r.get("dc_gain_ratio")
-        rows.append([r["design"], r["output"], num(r.get("peak")), _ms(r["settling_time_s"]),
+        rows.append([r["design"], r["output"], num(r.get("peak")), _ms(r["settling_time_s"], r.get("settled", True)),
                      "-" if r["overshoot_pct"] is None else num(r["overshoot_pct"], 3),
-                     num(r["iae"]), "-" if dc is None else f"{num(dc, 3)}x"])
+                     num(r["iae"]), "-" if dc is None else f"{num(dc, 4)}x"])
     return rows
 
 
@@ -252,9 +289,9 @@ def write_report(out_dir: str | Path, plant: Any, result: Any, options: Any, com
     paras = narrative(plant, result, comparison)
     c = result.controller
     title = f"HIGS design for {plant.name}"
-    md = [f"# {title}", "", f"**{result.guarantee_text}**", "",
+    md = [f"# {title}", "", f"**{result.headline}**", "",
           f"Controller `{c.type}`: k_h = [{', '.join(f'{k:.6g}' for k in c.k_h)}], "
-          f"omega_h = [{', '.join(f'{w:.6g}' for w in c.omega_h)}] rad/s", ""]
+          f"omega_h = [{', '.join(f'{w:.6g}' for w in c.omega_h)}] rad/s" + _rate_text(result), ""]
     for head, text in paras:
         md += [f"## {head}", "", text, ""]
     table = _table(comparison) if comparison is not None else None
@@ -272,6 +309,15 @@ def write_report(out_dir: str | Path, plant: Any, result: Any, options: Any, com
     return written
 
 
+def _rate_text(result: Any) -> str:
+    """The controller's sample rate, marked when it is a stand-in."""
+    d = result.delivered
+    if d is None or d.sample_rate_hz is None:
+        return ""
+    tag = " (STAND-IN: the plant file sets no rate; not the device's)" if d.sample_rate_source == "stand-in" else ""
+    return f", sampled at {d.sample_rate_hz:g} Hz{tag}"
+
+
 def _bold(text: str) -> str:
     parts = text.split("**")
     return "".join(f"<b>{p}</b>" if i % 2 else p for i, p in enumerate(parts))
@@ -279,12 +325,13 @@ def _bold(text: str) -> str:
 
 def _html(title: str, result: Any, paras, table, out: Path, images) -> str:
     esc = html.escape
-    color = {"theorem": "#1a7f37", "nearby_plant": "#9a6700", "none": "#cf222e", "data_only": "#cf222e",
-             "fitted_model": "#9a6700"}.get(result.guarantee.split("+")[0], "#cf222e")
+    g = result.guarantees[0]
+    color = "#9a6700" if g["model"] in ("nearby_ni_plant", "fitted_model") else \
+        {"loop_certificate": "#1a7f37", "ni_theorem": "#1a7f37"}.get(g["kind"], "#cf222e")
     c = result.controller
-    body = [f"<h1>{esc(title)}</h1>", f'<p style="color:{color};font-weight:bold">{esc(result.guarantee_text)}</p>',
+    body = [f"<h1>{esc(title)}</h1>", f'<p style="color:{color};font-weight:bold">{esc(result.headline)}</p>',
             f"<p>Controller <code>{esc(c.type)}</code>: k_h = [{esc(', '.join(f'{k:.6g}' for k in c.k_h))}], "
-            f"omega_h = [{esc(', '.join(f'{w:.6g}' for w in c.omega_h))}] rad/s</p>"]
+            f"omega_h = [{esc(', '.join(f'{w:.6g}' for w in c.omega_h))}] rad/s{esc(_rate_text(result))}</p>"]
     for head, text in paras:
         if text.startswith("- "):
             items = "".join(f"<li>{esc(line[2:])}</li>" for line in text.splitlines())
