@@ -106,3 +106,16 @@ def test_mems_report_opens_with_the_loop_certificate_for_the_printed_model(tmp_p
     assert [g["kind"] for g in ctrl_file["design"]["guarantees"]] == [g["kind"] for g in data["guarantees"]]
     # the certificate holds for the printed model and the written (rounded) controller: a second run
     assert certify_loop(mems_plant, load_controller(ctrl), engine="discrete", gain_range=False).certified
+
+
+def test_codegen_refuses_a_stand_in_rate_unless_given(tmp_path):
+    ctrl = tmp_path / "c.yaml"
+    run("design", PLANTS / "spillover_hf.yaml", "-o", ctrl, "-q")   # the plant file sets no sample rate
+    text = ctrl.read_text()
+    assert yaml.safe_load(text)["design"]["sample_rate_source"] == "stand-in" and "STAND-IN" in text
+    res = runner.invoke(app, ["codegen", str(ctrl), "--out", str(tmp_path / "c1")])
+    assert res.exit_code == 2 and res.output.strip().count("\n") == 0, res.output
+    assert "stand-in" in res.output and "--sample-rate-hz" in res.output and not (tmp_path / "c1").exists()
+    run("codegen", ctrl, "--out", tmp_path / "c2", "--sample-rate-hz", "12500")
+    header = (tmp_path / "c2" / "higs_ctrl.h").read_text()
+    assert re.search(r"SAMPLE_RATE_HZ\s+12500(\.0)?\b", header), header

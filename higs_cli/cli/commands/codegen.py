@@ -13,7 +13,8 @@ HELP = """Generate C code of the HIGS controller in CTRL for the real-time targe
 Writes into --out: PREFIX.h and PREFIX.c (C99/C11, no allocation, no libm, no globals but static
 const parameters; PREFIX_init, PREFIX_reset, PREFIX_step(state, e, u) for one sample), and a
 README.md. The sample rate, delay_samples and output_limit come from the controller file's
-implementation block (merged over the plant's, with --plant). With --plant, PREFIX_loop_test.c
+implementation block (merged over the plant's, with --plant); --sample-rate-hz sets the rate, and
+is required when the file's rate is the stand-in of a design (design.sample_rate_source: stand-in). With --plant, PREFIX_loop_test.c
 closes the loop with the exact ZOH plant on the pulse scenario of `higs simulate` and prints the
 trajectory. --simulink adds a level-2 C MEX S-Function. --real float builds single precision and
 reports its measured deviation from double on that scenario (with --plant).
@@ -39,6 +40,9 @@ def register(app: typer.Typer) -> None:
         real: str = typer.Option("double", "--real", metavar="TYPE", help="double | float."),
         prefix: str = typer.Option("higs_ctrl", "--prefix", metavar="NAME", help="C name prefix (a C identifier)."),
         simulink: bool = typer.Option(False, "--simulink", help="Also write a Simulink S-Function wrapper."),
+        sample_rate: Optional[float] = typer.Option(None, "--sample-rate-hz", metavar="HZ",
+                                                    help="The device's sample rate, Hz (needed when the controller "
+                                                         "file's rate is a design stand-in) [default: the file's]."),
     ) -> None:
         reject_extra_args(ctx, "codegen")
         from higs_cli.codegen.spec import check_prefix
@@ -52,7 +56,9 @@ def register(app: typer.Typer) -> None:
         bad = check_prefix(prefix)
         if bad:
             fail(f"command line: --prefix: {bad}", 2)
-        _run(ctrl_file, plant_file, out, real, prefix, simulink)
+        if sample_rate is not None and not (sample_rate > 0 and sample_rate <= 1e9):
+            fail(f"command line: --sample-rate-hz: expected a rate in (0, 1e9] Hz, got {sample_rate:g}", 2)
+        _run(ctrl_file, plant_file, out, real, prefix, simulink, sample_rate)
 
 
 def _sha256(path) -> str:
@@ -61,7 +67,8 @@ def _sha256(path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
-def _run(ctrl_file: str, plant_file: Optional[str], out: str, real: str, prefix: str, simulink: bool) -> None:
+def _run(ctrl_file: str, plant_file: Optional[str], out: str, real: str, prefix: str, simulink: bool,
+         sample_rate: Optional[float] = None) -> None:
     from pathlib import Path
 
     from higs_cli.codegen import controller_spec, generate, loop_spec
@@ -84,6 +91,12 @@ def _run(ctrl_file: str, plant_file: Optional[str], out: str, real: str, prefix:
         check_controller_fits(plant, ctrl, ctrl_file)
         imp = plant.implementation
     imp = imp.merged(ctrl.implementation)
+    if sample_rate is not None:
+        imp = imp.merged(Implementation(sample_rate_hz=float(sample_rate)))
+    elif (ctrl.extra or {}).get("sample_rate_source") == "stand-in":
+        raise InputError(ctrl_file, "implementation.sample_rate_hz",
+                         f"the file's {imp.sample_rate_hz:g} Hz is a design stand-in (design.sample_rate_source: "
+                         "stand-in), not the device's rate; give --sample-rate-hz")
     spec = controller_spec(ctrl, imp, prefix=prefix, real=real, source=str(ctrl_file), sha256=_sha256(ctrl_path))
     loop = dev = None
     if plant is not None:
