@@ -133,10 +133,11 @@ def design(plant: Any, options: Any = None, *, certify_result: Any = None,
     return design_controller(as_plant(plant), opts, certify_result=certify_result, progress=progress)
 
 
-def simulate(plant: Any, controller: Any, scenario: Any = "pulse", *, engine: str = "discrete",
-             sample_rate_hz: float | None = None, implementation: Implementation | None = None,
+def simulate(plant: Any, controller: Any, scenario: Any = None, *, engine: str = "discrete",
+             sample_rate_hz: float | None = None, delay_samples: int | None = None,
+             implementation: Implementation | None = None, progress: Callable[[str], None] | None = None,
              **scenario_args: Any) -> Any:
-    """Simulate a plant open loop and with a HIGS controller on one scenario.
+    """Simulate a plant open loop and with a HIGS controller on one scenario (what ``higs simulate`` runs).
 
     Parameters
     ----------
@@ -144,42 +145,170 @@ def simulate(plant: Any, controller: Any, scenario: Any = "pulse", *, engine: st
         The plant (see :func:`as_plant`); it needs a state-space model.
     controller : Controller, str or os.PathLike
         The controller (see :func:`as_controller`).
-    scenario : Scenario or str
+    scenario : Scenario or str, optional
         A :class:`~higs_cli.sim.scenarios.Scenario`, or its kind: ``pulse`` (the paper's experiment),
-        ``step``, ``sine``, ``chirp``, ``file`` or ``initial``.
+        ``step``, ``sine``, ``chirp``, ``file`` or ``initial``. Default: the scenario the controller was
+        designed on (its file's ``design.scenario``), else ``pulse``; a kind equal to the designed one
+        takes its parameters as defaults too.
     engine : str
         ``discrete`` (the sampled controller, needs a sample rate) or ``continuous`` (exact hybrid loop).
     sample_rate_hz : float, optional
         The controller's sample rate, overriding the plant's and controller's ``implementation``.
+    delay_samples : int, optional
+        The computation delay in samples, overriding the files' value.
     implementation : Implementation, optional
         Sample rate, computation delay and output limit, overriding the files' values.
+    progress : callable(message), optional
+        Called with progress messages of long runs.
     **scenario_args
-        With a scenario kind: ``duration``, ``amplitude``, ``frequency_hz``, ``duty``, ``f1_hz``,
+        With a scenario kind: ``duration``, ``amplitude``, ``frequency_hz``, ``duty``, ``f1_hz``
+        (chirp end; default 1.5x the plant's highest mode, below a quarter of the sample rate),
         ``start_s``, ``input_file``, ``x0``, ``channels`` (1-based plant inputs).
 
     Returns
     -------
     SimResult
-        Open- and closed-loop trajectories, metrics per output, invariants, DC-gain change.
+        Open- and closed-loop trajectories, metrics per output, invariants, DC-gain change; for an
+        ``initial`` run also the NI storage and the loop certificate's W along the run.
     """
-    from higs_cli.io.scenario_files import make_scenario
     from higs_cli.sim.engine import simulate as simulate_loop
-    from higs_cli.sim.scenarios import Scenario
 
     p, c = as_plant(plant), as_controller(controller)
-    if sample_rate_hz is not None:
-        implementation = replace(implementation or Implementation(), sample_rate_hz=float(sample_rate_hz))
-    if isinstance(scenario, str):
-        if p.ss is None:
-            raise ArgumentError("plant", "simulation needs a state-space model (this plant has only FRD data)")
-        rate = p.implementation.merged(c.implementation).merged(implementation).sample_rate_hz
-        scenario = make_scenario(scenario, n_states=p.ss.n_states, n_inputs=p.ss.n_inputs,
-                                 sample_rate_hz=rate if engine == "discrete" else None, **scenario_args)
-    elif not isinstance(scenario, Scenario):
+    override = implementation_override(implementation, sample_rate_hz, delay_samples)
+    sc, _origin = experiment_scenario(p, c, scenario, engine=engine, implementation=override, **scenario_args)
+    Y = loop_cert = None
+    if sc.kind == "initial":  # the storage functions checked along an input-free run
+        from higs_cli.loop.runs import certificate_for_run
+
+        Y = _ni_certificate(p)
+        loop_cert = certificate_for_run(p, c, engine, override)
+    return simulate_loop(p, c, sc, engine=engine, implementation=override, certificate_Y=Y, progress=progress,
+                         loop_certificate=loop_cert)
+
+
+def implementation_override(implementation: Implementation | None, sample_rate_hz: float | None,
+                            delay_samples: int | None) -> Implementation | None:
+    """``implementation`` with a sample rate and / or delay set over it (None when nothing is overridden).
+
+    Parameters
+    ----------
+    implementation : Implementation, optional
+        The override given as one object.
+    sample_rate_hz : float, optional
+        A sample rate, Hz.
+    delay_samples : int, optional
+        A computation delay, samples.
+
+    Returns
+    -------
+    Implementation or None
+        What replaces the files' implementation fields.
+    """
+    if sample_rate_hz is None and delay_samples is None:
+        return implementation
+    return (implementation or Implementation()).merged(Implementation(
+        sample_rate_hz=None if sample_rate_hz is None else float(sample_rate_hz),
+        delay_samples=None if delay_samples is None else int(delay_samples)))
+
+
+def _ni_certificate(plant: Plant) -> Any:
+    """The plant's NI certificate Y for the storage check (None when certify finds none or fails)."""
+    from higs_cli.ni import certify as certify_plant
+
+    try:
+        cert = getattr(certify_plant(plant), "certificate", None)
+    except Exception:  # noqa: BLE001 - the storage check is an extra; a certify failure must not stop the run
+        return None
+    return None if cert is None else getattr(cert, "Y", None)
+
+
+def experiment_scenario(plant: Plant, controller: Controller, scenario: Any = None, *, engine: str = "discrete",
+                        implementation: Implementation | None = None, **scenario_args: Any) -> tuple[Any, str]:
+    """The scenario :func:`simulate` runs, and where its defaults came from ("" for the built-in ones).
+
+    Parameters
+    ----------
+    plant : Plant
+        The plant (with a state-space model).
+    controller : Controller
+        The controller; its ``design.scenario`` (``controller.extra["scenario"]``) gives the defaults.
+    scenario : Scenario, str or None
+        A scenario, a kind, or None (the designed scenario, else ``pulse``).
+    engine : str
+        The engine of the run (``discrete`` bounds the chirp end by the sample rate).
+    implementation : Implementation, optional
+        Overrides of the files' implementation.
+    **scenario_args
+        As :func:`simulate`.
+
+    Returns
+    -------
+    tuple of (Scenario, str)
+        The scenario and a sentence naming the origin of its parameters.
+    """
+    from higs_cli.io.scenario_files import make_scenario
+    from higs_cli.sim.scenarios import Scenario
+
+    if isinstance(scenario, Scenario):
+        if scenario_args:
+            raise ArgumentError(next(iter(scenario_args)), "scenario arguments apply to a scenario kind, not a Scenario")
+        return scenario, ""
+    if scenario is not None and not isinstance(scenario, str):
         raise ArgumentError("scenario", f"expected a Scenario or a scenario kind, got {type(scenario).__name__}")
-    elif scenario_args:
-        raise ArgumentError(next(iter(scenario_args)), "scenario arguments apply to a scenario kind, not a Scenario")
-    return simulate_loop(p, c, scenario, engine=engine, implementation=implementation)
+    if plant.ss is None:
+        raise ArgumentError("plant", "simulation needs a state-space model (this plant has only FRD data)")
+    kind, defaults, origin = _designed_scenario(scenario, controller)
+    rate = plant.implementation.merged(controller.implementation).merged(implementation).sample_rate_hz
+    rate = rate if engine == "discrete" else None
+    args = dict(scenario_args)
+    for key, field_name in (("duration", "duration_s"), ("amplitude", "amplitude"), ("frequency_hz", "frequency_hz"),
+                            ("duty", "duty"), ("start_s", "start_s")):
+        v = defaults.get(field_name)
+        if args.get(key) is None and isinstance(v, (int, float)) and not isinstance(v, bool):
+            args[key] = float(v)
+    if kind == "chirp" and args.get("f1_hz") is None:
+        args["f1_hz"] = default_chirp_end_hz(plant.ss.A, rate, args.get("frequency_hz") or 10.0)
+    return make_scenario(kind, n_states=plant.ss.n_states, n_inputs=plant.ss.n_inputs, sample_rate_hz=rate,
+                         **args), origin
+
+
+def _designed_scenario(kind: str | None, controller: Controller) -> tuple[str, dict, str]:
+    """(kind, default parameters, origin): the controller file's design.scenario when it applies."""
+    rec = (controller.extra or {}).get("scenario") if isinstance(controller.extra, dict) else None
+    if not isinstance(rec, dict) or rec.get("kind") not in ("pulse", "step"):
+        return kind or "pulse", {}, ""
+    if kind is None or kind == rec["kind"]:
+        from higs_cli.report.numbers import num
+
+        parts = ", ".join(f"{k} {num(rec[k])}" for k in ("frequency_hz", "duration_s", "amplitude") if k in rec)
+        return rec["kind"], rec, f"{rec['kind']} from the controller file's design.scenario ({parts})"
+    return kind, {}, ""
+
+
+def default_chirp_end_hz(A: Any, sample_rate_hz: float | None, f0_hz: float) -> float:
+    """Chirp end frequency: 1.5x the plant's highest mode, kept below a quarter of the sample rate.
+
+    Parameters
+    ----------
+    A : array_like
+        The plant's state matrix.
+    sample_rate_hz : float or None
+        The sampled controller's rate (None: continuous).
+    f0_hz : float
+        The chirp's start; the end is at least twice it.
+
+    Returns
+    -------
+    float
+        The end frequency, Hz.
+    """
+    lam = np.linalg.eigvals(np.asarray(A, float)) if np.size(A) else np.zeros(0)
+    modes = np.abs(lam[np.abs(lam.imag) > 1e-9 * np.maximum(np.abs(lam), 1.0)]) / (2 * np.pi)
+    f_top = float(modes.max()) if modes.size else 1000.0
+    f1 = 1.5 * f_top
+    if sample_rate_hz:
+        f1 = min(f1, 0.25 * float(sample_rate_hz))
+    return float(max(f1, 2.0 * f0_hz))
 
 
 def describing_function(k_h: float, omega_h: float, omega: Any, *, sample_rate_hz: float | None = None) -> np.ndarray:
@@ -210,8 +339,8 @@ def describing_function(k_h: float, omega_h: float, omega: Any, *, sample_rate_h
     return sampled_df(k_h, omega_h, omega, sample_rate_hz)
 
 
-def frequency_response(plant: Any, controller: Any, *, sampled: bool = False, points: int = 1500,
-                       clearance: float = 0.1) -> Any:
+def frequency_response(plant: Any, controller: Any, *, engine: str | None = None, points: int = 1500,
+                       clearance: float = 0.1, sampled: bool | None = None) -> Any:
     """The quasi-linear closed loop ``(I - G D)^-1 G`` of a plant with a HIGS, and its resonance peaks.
 
     Parameters
@@ -220,12 +349,16 @@ def frequency_response(plant: Any, controller: Any, *, sampled: bool = False, po
         The plant (model, measured data, or both).
     controller : Controller, str or os.PathLike
         The controller.
-    sampled : bool
-        Use the sampled HIGS's describing function (needs a sample rate in the files).
+    engine : str, optional
+        ``discrete``: the sampled HIGS's describing function (with ZOH and delay) at the
+        implementation's sample rate; ``continuous``: the continuous HIGS. Default: ``discrete`` when
+        the files give a sample rate, as ``higs freq`` and :func:`simulate`.
     points : int
         Frequency points of the model grid.
     clearance : float
         Smallest acceptable distance of the eigenvalue loci of ``G D`` from 1.
+    sampled : bool, optional
+        Deprecated spelling of ``engine`` (True: ``discrete``).
 
     Returns
     -------
@@ -235,5 +368,13 @@ def frequency_response(plant: Any, controller: Any, *, sampled: bool = False, po
     """
     from higs_cli.freq.loop import frequency_response as loop_response
 
-    return loop_response(as_plant(plant), as_controller(controller), sampled=sampled, points=points,
-                         clearance=clearance)
+    p, c = as_plant(plant), as_controller(controller)
+    if engine not in (None, "continuous", "discrete"):
+        raise ArgumentError("engine", f"expected continuous or discrete, got {engine!r}")
+    if sampled is not None:
+        if engine is not None and (engine == "discrete") != bool(sampled):
+            raise ArgumentError("sampled", f"contradicts engine={engine!r}")
+        engine = "discrete" if sampled else "continuous"
+    if engine is None:
+        engine = "discrete" if p.implementation.merged(c.implementation).sample_rate_hz else "continuous"
+    return loop_response(p, c, sampled=engine == "discrete", points=points, clearance=clearance)

@@ -38,10 +38,7 @@ def _documented_names(body: str) -> set[str]:
 def _public_callables():
     for name in higs_cli.__all__:
         obj = getattr(higs_cli, name)
-        if inspect.ismodule(obj):  # higs_cli.design: the package, callable as the API function
-            assert callable(obj)
-            yield name, getattr(higs_cli.api, name)
-        elif inspect.isfunction(obj):
+        if inspect.isfunction(obj):
             yield name, obj
         elif inspect.isclass(obj) and not issubclass(obj, BaseException):
             for meth in ("from_matrices", "from_control", "from_scipy"):
@@ -254,7 +251,7 @@ def test_error_message_without_a_matching_option_keeps_the_argument():
 
 def test_frequency_response_api_is_the_df_closed_loop():
     """One frequency by hand: (I - G D)^-1 G with G from the model and D = diag of the closed-form DF."""
-    r = higs_cli.frequency_response("mems_2dof", "mems_2dof_paper", points=200)
+    r = higs_cli.frequency_response("mems_2dof", "mems_2dof_paper", engine="continuous", points=200)
     model = next(x for x in r.responses if x.source == "model")
     k = len(model.omega_rad_s) // 2
     w = model.omega_rad_s[k]
@@ -269,3 +266,46 @@ def test_frequency_response_api_is_the_df_closed_loop():
 def freqresp_at(ss, w):
     # plain resolvent at one frequency, away from the poles: an independent evaluation of G(jw)
     return ss.C @ np.linalg.solve(1j * w * np.eye(ss.n_states) - ss.A, ss.B) + ss.D
+
+
+# ---------------------------------------------------------------- one front door: the API and the commands agree
+def test_design_is_a_plain_function_whatever_was_imported():
+    from higs_cli.design import DesignOptions, design_controller  # the core package, imported first
+
+    assert inspect.isfunction(higs_cli.design) and higs_cli.design is higs_cli.api.design
+    assert DesignOptions is higs_cli.DesignOptions and design_controller is not higs_cli.design
+    assert "design_controller" in vars(sys.modules["higs_cli.design"]) and not hasattr(sys.modules["higs_cli.design"], "__call__")
+
+
+def _cli_json(tmp_path, *args):
+    from typer.testing import CliRunner
+
+    from higs_cli.cli.app import app
+
+    path = tmp_path / "out.json"
+    res = CliRunner().invoke(app, [*map(str, args), "--json", str(path)])
+    assert res.exit_code in (0, 1), res.output
+    return json.loads(path.read_text())
+
+
+def test_api_and_commands_give_the_same_numbers(tmp_path):
+    # frequency response: the same default engine (discrete: the files give 80 kHz)
+    api_fr = higs_cli.frequency_response("mems_2dof", "mems_2dof_paper")
+    cli_fr = _cli_json(tmp_path, "freq", "mems_2dof", "--controller", "mems_2dof_paper")
+    assert api_fr.df_kind == cli_fr["df_kind"]
+    assert [p.reduction_db for r in api_fr.responses for p in r.peaks] == \
+        [p["reduction_db"] for r in cli_fr["responses"] for p in r["peaks"]]
+    # simulate: the same chirp (its end frequency from the plant's modes, not a fixed 1 kHz)
+    api_sim = higs_cli.simulate("mems_2dof", "mems_2dof_paper", "chirp", duration=0.02)
+    cli_sim = _cli_json(tmp_path, "simulate", "mems_2dof", "--controller", "mems_2dof_paper", "--scenario", "chirp",
+                        "--duration", "0.02")
+    top = max(abs(np.linalg.eigvals(higs_cli.load_plant("mems_2dof").ss.A))) / (2 * np.pi)
+    assert api_sim.scenario.f1_hz == cli_sim["scenario"]["f1_hz"] == pytest.approx(min(1.5 * top, 80000 / 4))
+    assert [m.iae for m in api_sim.metrics["closed_loop"]] == [m["iae"] for m in cli_sim["metrics"]["closed_loop"]]
+    # design: the same controller, implementation included (delay 0, not None)
+    api_d = higs_cli.design("spillover_hf")
+    cli_d = _cli_json(tmp_path, "design", "spillover_hf", "-q")
+    c = api_d.controller
+    assert list(c.k_h) == cli_d["controller"]["k_h"] and list(c.omega_h) == cli_d["controller"]["omega_h"]
+    assert c.implementation.delay_samples == 0 == cli_d["controller"]["implementation"]["delay_samples"]
+    assert api_d.delivered.worst_settling_s == cli_d["delivered"]["worst_settling_s"]

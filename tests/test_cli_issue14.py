@@ -305,7 +305,7 @@ def test_df_plot_has_a_default_range(tmp_path):
 
 
 def test_default_chirp_reaches_the_mems_resonance():
-    from higs_cli.cli.commands.simulate import default_chirp_end_hz
+    from higs_cli.api import default_chirp_end_hz
     from higs_cli.io.files import load_plant
 
     A = load_plant(MEMS).ss.A

@@ -171,7 +171,8 @@ def test_wait_for_returns_on_the_stage_line_or_the_end():
 
 
 def test_before_sweep_hook_runs_once_before_the_first_sweep_run(mems_plant):
-    from higs_cli.design import DesignOptions, design
+    from higs_cli.design import DesignOptions
+    from higs_cli.design import design_controller as design
 
     events: list[str] = []
 

@@ -151,7 +151,7 @@ def test_floor3_never_rounds_up(x):
 
 def test_runs_bound_holds_for_a_real_sweep():
     """Second method: the runs a real design made never exceed the bound counted beforehand."""
-    from higs_cli.design import design
+    from higs_cli.design import design_controller as design
     from higs_cli.design.options import DesignOptions
     from higs_cli.io.files import load_plant
 

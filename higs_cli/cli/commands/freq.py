@@ -75,16 +75,15 @@ def register(app: typer.Typer) -> None:
         if controller is None:
             _open_loop(plant, points, json_path, report)
             return
-        from higs_cli.freq.loop import frequency_response
+        from higs_cli.api import frequency_response
 
         ctrl = load_controller(controller)
         check_controller_fits(plant, ctrl, controller)
         if engine is None and sampled:
             engine = "discrete"
-        if engine is None:
-            engine = "discrete" if plant.implementation.merged(ctrl.implementation).sample_rate_hz else "continuous"
-        with stderr_console().status(f"frequency response ({engine} HIGS describing function)"):
-            result = frequency_response(plant, ctrl, sampled=engine == "discrete", points=points, clearance=clearance)
+        # the API's default engine (discrete when a sample rate is known): the same numbers as higs_cli.frequency_response
+        with stderr_console().status("frequency response (HIGS describing function)"):
+            result = frequency_response(plant, ctrl, engine=engine, points=points, clearance=clearance)
         _render(result)
         if json_path is not None:
             emit_json(json_path, result)

@@ -111,12 +111,10 @@ def register(app: typer.Typer) -> None:
 
 def _run(plant_file, ctrl_file, kind, duration, engine, out, json_path, fmt, amplitude, frequency_hz, duty, f1_hz,
          start, input_file, x0, channels, sample_rate, delay, out_option="--report") -> None:
+    from higs_cli import api
     from higs_cli.errors import InputError
     from higs_cli.io.atomic import write_json
     from higs_cli.io.files import check_controller_fits, load_controller, load_plant
-    from higs_cli.io.scenario_files import make_scenario
-    from higs_cli.plant import Implementation
-    from higs_cli.sim.engine import simulate
 
     plant = load_plant(plant_file)
     ctrl = load_controller(ctrl_file)
@@ -129,25 +127,17 @@ def _run(plant_file, ctrl_file, kind, duration, engine, out, json_path, fmt, amp
     d = delay
     if d is not None and not 0 <= d <= 1000:
         raise InputError("command line", "--delay-samples", f"expected a whole number 0..1000, got {delay}")
-    override = Implementation(sample_rate_hz=fs, delay_samples=d) if (fs is not None or d is not None) else None
+    # the API's scenario rules (design.scenario defaults, chirp end): the same run as higs_cli.simulate
+    override = api.implementation_override(None, fs, d)
+    sc, origin = api.experiment_scenario(
+        plant, ctrl, kind, engine=engine, implementation=override, duration=duration, amplitude=amplitude,
+        frequency_hz=frequency_hz, duty=duty, f1_hz=f1_hz, start_s=start,
+        input_file=None if input_file is None else str(input_file), x0=x0, channels=channels)
     imp = plant.implementation.merged(ctrl.implementation).merged(override)
-    kind, defaults, origin = scenario_defaults(kind, ctrl)
-    if kind == "chirp" and f1_hz is None:
-        f1_hz = default_chirp_end_hz(plant.ss.A, imp.sample_rate_hz if engine == "discrete" else None,
-                                     frequency_hz if frequency_hz is not None else 10.0)
-    sc = make_scenario(kind, n_states=plant.ss.n_states, n_inputs=plant.ss.n_inputs,
-                       duration=_pick(duration, defaults, "duration_s"), amplitude=_pick(amplitude, defaults, "amplitude"),
-                       frequency_hz=_pick(frequency_hz, defaults, "frequency_hz"), duty=_pick(duty, defaults, "duty"),
-                       f1_hz=f1_hz, start_s=_pick(start, defaults, "start_s"), input_file=None if input_file is None else str(input_file),
-                       x0=x0, channels=channels, sample_rate_hz=imp.sample_rate_hz if engine == "discrete" else None)
-    Y = _certificate(plant) if kind == "initial" else None
-    from higs_cli.loop.runs import certificate_for_run  # the loop certificate's W along initial-state runs
-
-    loop_cert = certificate_for_run(plant, ctrl, engine, override) if kind == "initial" else None
     err = stderr_console()
     if origin:
         err.print(f"note: scenario {esc(origin)}")
-    if kind == "file" and channels is None and plant.ss.n_inputs > 1 and _one_column(input_file):
+    if sc.kind == "file" and channels is None and plant.ss.n_inputs > 1 and _one_column(input_file):
         err.print(f"note: {esc(input_file)} has one input column: it drives all {plant.ss.n_inputs} plant inputs "
                   "(--channels 1 drives the first only)")
     long_run = engine == "continuous" or (imp.sample_rate_hz or 0) * sc.duration_s > 2e6
@@ -157,12 +147,10 @@ def _run(plant_file, ctrl_file, kind, duration, engine, out, json_path, fmt, amp
         with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(),
                       console=err, transient=True) as bar:
             task = bar.add_task("simulating", total=None)
-            res = simulate(plant, ctrl, sc, engine=engine, implementation=override, certificate_Y=Y,
-                           progress=lambda msg: bar.update(task, description=f"simulating: {msg}"),
-                           loop_certificate=loop_cert)
+            res = api.simulate(plant, ctrl, sc, engine=engine, implementation=override,
+                               progress=lambda msg: bar.update(task, description=f"simulating: {msg}"))
     else:
-        res = simulate(plant, ctrl, sc, engine=engine, implementation=override, certificate_Y=Y,
-                       loop_certificate=loop_cert)
+        res = api.simulate(plant, ctrl, sc, engine=engine, implementation=override)
     report = res.to_dict()
     report["plant"] = plant.name
     report["plant_file"] = str(plant_file)
@@ -194,60 +182,6 @@ def _one_column(path) -> bool:
     except (OSError, TypeError):
         return False
 
-
-def _pick(value, defaults: dict, key: str):
-    """The option's value if given, else the design scenario's, else None (the scenario's default)."""
-    if value is not None:
-        return value
-    v = defaults.get(key)
-    return float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else None
-
-
-def scenario_defaults(kind, ctrl) -> tuple[str, dict, str]:
-    """(scenario kind, default parameters, where they come from) for ``--scenario``.
-
-    Without ``--scenario`` the run repeats the scenario the controller was designed on (its
-    file's ``design.scenario``), so a design tuned on a 2 Hz pulse is not judged on a 10 Hz one.
-    """
-    rec = (ctrl.extra or {}).get("scenario") if isinstance(ctrl.extra, dict) else None
-    if not isinstance(rec, dict) or rec.get("kind") not in ("pulse", "step"):
-        return kind or "pulse", {}, ""
-    if kind is None or kind == rec["kind"]:
-        from higs_cli.report.numbers import num
-
-        parts = ", ".join(f"{k} {num(rec[k])}" for k in ("frequency_hz", "duration_s", "amplitude") if k in rec)
-        return rec["kind"], rec, f"{rec['kind']} from the controller file's design.scenario ({parts})"
-    return kind, {}, ""
-
-
-def default_chirp_end_hz(A, sample_rate_hz, f0_hz: float) -> float:
-    """Chirp end frequency: 1.5x the plant's highest mode, kept below a quarter of the sample rate.
-
-    The old fixed 1 kHz never reached the MEMS resonances at 3.66 kHz.
-    """
-    import numpy as np
-
-    lam = np.linalg.eigvals(np.asarray(A, float)) if np.size(A) else np.zeros(0)
-    modes = np.abs(lam[np.abs(lam.imag) > 1e-9 * np.maximum(np.abs(lam), 1.0)]) / (2 * np.pi)
-    f_top = float(modes.max()) if modes.size else 1000.0
-    f1 = 1.5 * f_top
-    if sample_rate_hz:
-        f1 = min(f1, 0.25 * float(sample_rate_hz))
-    return float(max(f1, 2.0 * f0_hz))
-
-
-def _certificate(plant):
-    """The plant's NI certificate Y for the storage check, if the certify module finds one."""
-    try:
-        from higs_cli.ni import certify
-    except ImportError:
-        return None
-    try:
-        c = certify(plant)
-    except Exception:  # the storage check is an extra; a certify failure must not stop the run
-        return None
-    cert = getattr(c, "certificate", None)
-    return None if cert is None else getattr(cert, "Y", None)
 
 
 def _print(res, out, json_path, fmt="csv") -> None:
