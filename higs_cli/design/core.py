@@ -359,7 +359,7 @@ def design_controller(plant: Plant, options: DesignOptions, *, certify_result: A
     loop_check = None
     if plant.ss is not None:
         loop_check = check_delivered(plant, ctrl, cert_engine, options.implementation,
-                                     gain_scale=lmi.gain_fraction if certified_synthesis else None)
+                                     gain_scale=cap if certified_synthesis else None)
     timings["loop_certificate"] = time.perf_counter() - t0
     if certified_synthesis and (loop_check is None or not loop_check.certified):
         raise NegativeResult(f"{plant.name}: certify verdict {verdict}; the chosen gains "

@@ -68,7 +68,7 @@ def sweep_figure(result: Any, names: tuple[str, ...], reference: Any = None):
         ax.set_ylabel(f"{sw.metric}{unit}")
         ax.grid(True, which="both", alpha=0.3)
     axes[0][0].legend(fontsize=7, loc="best")
-    fig.colorbar(sc, ax=axes[0].tolist(), label="gain fraction of the LMI optimum", shrink=0.8)
+    fig.colorbar(sc, ax=axes[0].tolist(), label="gain fraction of the K_h search bound", shrink=0.8)
     fig.suptitle(f"omega_h sweep ({sw.n_runs} runs, {sw.context.get('scenario', {}).get('kind', '')})", fontsize=10)
     return fig
 

@@ -12,25 +12,29 @@ from higs_cli.io.names import markup_text as esc  # names and texts from files: 
 
 HELP = """Design a HIGS controller for the plant in PLANT (a plant file or a bundled name).
 
-Runs certify first. ni / strictly_ni: the design carries the stability guarantee of the
-LMI theorem (and the loop certificate is reported as a second guarantee). ni_within_precision: it
-proceeds with a warning (the guarantee holds for the nearby NI plant; the loop certificate covers
-the printed model). not_ni / undecided with a model: designed when the HIGS loop certificate holds
-(K_h as designed, or its largest certified scale), the guarantee naming the loop theorem and the
-engine; refused when no certificate exists, unless --force ("no stability guarantee").
-FRD-only plants: omega_h from the describing-function closed loop on the data, no stability claim
-(--fit designs on a fitted NI model instead).
+Runs certify first, then states every guarantee that holds for the delivered controller, strongest
+first (docs/design.md): the loop certificate for the model as given, the NI theorem (for the model,
+or for the nearby NI plant when certify says ni_within_precision), data only. not_ni / undecided
+with a model: certified synthesis: the loop certificate's certified gain range bounds the K_h search
+before omega_h is tuned, the delivered pair is certified again, and it must settle faster than the
+open loop, else nothing is delivered; refused when no certificate exists, unless --force ("no
+stability guarantee"). FRD-only plants: omega_h from the describing-function closed loop on the
+data, no stability claim (--fit designs on a fitted NI model instead).
 
 K_h: largest diagonal gains with K_h^-1 - sym G(0) >= MARGIN I and a DC-gain increase
 1/(1 - lambda_max(K^1/2 G0 K^1/2)) <= X (convex SDP, Clarabel, checked independently after the
 solve). Without --objective/--gain-fraction the gains are equal (max-min direction) and their
 scaling is swept jointly with omega_h. omega_h: simulated sweep (the plant's sample rate and
 delay, the batch kernel) on a log grid around k_h times each channel's first resonance, refined
-around the best point; a warning flags a narrow optimum (+-5 % omega_h or +-10 % k_h).
+around the best point; a warning flags a narrow optimum (+-5 % omega_h or +-10 % k_h). Every
+figure shown or written is from one run of the delivered controller, which `higs simulate PLANT
+--controller CTRL` repeats. Without a sample rate in the plant file the rate written is a stand-in,
+marked so (design.sample_rate_source: stand-in). Progress goes to stderr; -q prints the result line only.
 
 Exit codes: 0 design written (also for ni_within_precision, a loop-certified design and --force,
-with the label); 1 refused (not_ni/undecided without a loop certificate and without --force),
-infeasible LMI request, G(0) not PSD, or no acceptable sweep point; 2 bad input or usage."""
+with the label); 1 refused (not_ni/undecided without a loop certificate and without --force, or no
+certified K_h that damps), infeasible LMI request, G(0) not PSD, or no acceptable sweep point;
+2 bad input or usage."""
 
 
 def _floats(text: str, opt: str) -> tuple[float, ...]:
