@@ -219,11 +219,6 @@ class DesignResult(Display):
         """The strongest guarantee that holds, as one sentence."""
         return self.guarantees[0]["text"]
 
-    @property
-    def headline_kind(self) -> str:
-        g = self.guarantees[0]
-        return g["kind"] if g["model"] in ("as_given", "fitted_model") or g["kind"] != "ni_theorem" else "nearby_plant"
-
     def to_dict(self) -> dict[str, Any]:
         c = self.controller
         return {

@@ -52,15 +52,18 @@ def sweep_figure(result: Any, names: tuple[str, ...], reference: Any = None):
         ax.plot(uw, env, color="k", lw=0.8, label="best at this omega_h")
         j = sw.chosen
         ax.scatter([sw.omega_h[j, i]], [sw.scores[j] * scale], marker="*", s=160, color="red", zorder=5, label="chosen")
+        ax.set_xscale("log")
+        span = ax.get_xlim()   # the runs' range: a marker line far outside it must not squeeze the runs
         ref = sw.context.get("first_resonance_rad_s")
         if ref:
-            ax.axvline(ref[i], color="tab:orange", ls=":", lw=1, label="first resonance")
+            ax.axvline(ref[i], color="tab:orange", ls=":", lw=1, label=f"first resonance ({ref[i]:.4g} rad/s)")
         cen = sw.context.get("grid_center_rad_s")
         if cen:
-            ax.axvline(cen[i], color="tab:purple", ls="--", lw=0.8, label="k_h x first resonance")
+            ax.axvline(cen[i], color="tab:purple", ls="--", lw=0.8, label=f"k_h x first resonance ({cen[i]:.4g} rad/s)")
         if reference is not None and len(reference.omega_h) == c:
-            ax.axvline(reference.omega_h[i], color="tab:red", ls="-.", lw=0.8, label=f"reference ({reference.name or 'compare'})")
-        ax.set_xscale("log")
+            ax.axvline(reference.omega_h[i], color="tab:red", ls="-.", lw=0.8,
+                       label=f"reference ({reference.name or 'compare'}, {reference.omega_h[i]:.4g} rad/s)")
+        ax.set_xlim(span)
         from matplotlib.ticker import NullFormatter
 
         ax.xaxis.set_minor_formatter(NullFormatter())

@@ -185,3 +185,44 @@ def test_frd_only_plant_uses_describing_function_and_says_so(tmp_path):
     assert "describing-function" in (tmp_path / "report.md").read_text()
     (tmp_path / "c.yaml").write_text(controller_yaml(r))
     assert load_controller(tmp_path / "c.yaml").extra["omega_method"] == "frd_describing_function"
+
+
+def test_certified_synthesis_searches_inside_the_certified_set():
+    """noncollocated_chain2 is not NI: K_h is bounded by the loop certificate's certified range before the
+    sweep; every swept gain lies inside it, omega_h is tuned for the delivered gains, and a second
+    certificate run on the delivered controller holds."""
+    from higs_cli.io.files import load_plant
+    from higs_cli.loop import certify_loop
+
+    plant = load_plant(PLANTS / "noncollocated_chain2.yaml")
+    r = design(plant, DesignOptions())
+    cap = r.loop_check.certified_gain_scale
+    assert 0 < cap < 1 and r.guarantees[0]["kind"] == "loop_certificate" and r.guarantee == "loop_continuous"
+    optimum = np.array(r.lmi.optimum_loop_gain)
+    assert np.all(r.sweep.k_h <= cap * optimum * (1 + 1e-9))          # the search never left the set
+    assert r.lmi.gain_fraction <= cap * (1 + 1e-9)
+    i = r.sweep.chosen
+    assert tuple(r.sweep.k_h[i]) == pytest.approx(r.controller.k_h, rel=1e-12)   # the pair scored is delivered
+    assert tuple(r.sweep.omega_h[i]) == r.controller.omega_h
+    again = certify_loop(plant, r.controller, engine="continuous", gain_range=False)
+    assert again.certified
+    # above the certified range the certificate fails: the bound is the certificate's, not a safety factor
+    from dataclasses import replace
+
+    over = replace(r.controller, k_h=tuple(1.05 * cap * optimum))
+    assert not certify_loop(plant, over, engine="continuous", gain_range=False).certified
+    d = r.delivered
+    assert d.worst_settling_s < d.open_loop_worst_settling_s
+
+
+def test_certified_synthesis_delivers_nothing_that_does_not_damp(tmp_path):
+    """On the short pulse (the scenario fixed, so not slowed) no certified K_h settles: exit 1, no file."""
+    from typer.testing import CliRunner
+
+    from higs_cli.cli.app import app
+
+    out = tmp_path / "c.yaml"
+    res = CliRunner().invoke(app, ["design", str(PLANTS / "noncollocated_chain2.yaml"), "--pulse-hz", "0.036",
+                                   "--duration", "55.6", "-o", str(out)])
+    assert res.exit_code == 1, res.output
+    assert "certified gain range" in res.output and not out.exists()
