@@ -113,7 +113,10 @@ def design(plant: Any, options: Any = None, *, certify_result: Any = None,
     Returns
     -------
     DesignResult
-        The controller (``result.controller``), the LMI margins, the sweep, the guarantee label.
+        The delivered controller (``result.controller``), the guarantees that hold for it, strongest
+        first (``result.guarantees``, ``result.headline``), every figure of it from one run
+        (``result.delivered``), the LMI margins and the sweep. For a plant that is not NI the K_h search
+        runs inside the loop certificate's certified gain range (certified synthesis, docs/design.md).
     """
     from higs_cli.design.core import design_controller
     from higs_cli.design.options import DesignOptions
