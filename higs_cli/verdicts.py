@@ -69,6 +69,32 @@ class Guarantee(_Word):
 GUARANTEE_JOIN = "+"
 
 
+class GuaranteeKind(_Word):
+    """What proves an entry of ``DesignResult.guarantees`` (strongest first in :data:`KIND_RANK`)."""
+
+    LOOP_CERTIFICATE = "loop_certificate"  # the loop certificate of the delivered controller
+    NI_THEOREM = "ni_theorem"  # K_h^-1 - G(0) > 0 on an NI plant
+    DATA_ONLY = "data_only"  # measured data alone: a describing-function argument, no theorem
+    NONE = "none"
+
+
+class GuaranteeModel(_Word):
+    """Which plant an entry of ``DesignResult.guarantees`` is for (:data:`MODEL_RANK`: the model as given first)."""
+
+    AS_GIVEN = "as_given"  # the plant file's matrices as printed
+    FITTED_MODEL = "fitted_model"  # a model fitted to measured data, not the device
+    NEARBY_NI_PLANT = "nearby_ni_plant"  # an NI plant within the printed precision
+    MEASURED_DATA = "measured_data"
+    NONE = "none"
+
+
+# the strongest guarantee first: by the model it covers, then by what proves it
+KIND_RANK = {GuaranteeKind.LOOP_CERTIFICATE: 0, GuaranteeKind.NI_THEOREM: 1, GuaranteeKind.DATA_ONLY: 2,
+             GuaranteeKind.NONE: 3}
+MODEL_RANK = {GuaranteeModel.AS_GIVEN: 0, GuaranteeModel.FITTED_MODEL: 1, GuaranteeModel.NEARBY_NI_PLANT: 2,
+              GuaranteeModel.MEASURED_DATA: 3, GuaranteeModel.NONE: 4}
+
+
 class PoleClass(_Word):
     """Where the data put a pole cluster (``PoleCluster.classification``), each within its round-off radius."""
 

@@ -53,10 +53,7 @@ TERMINAL = ("rich", "typer")  # terminal output: the cli layer only
 
 # Imports another part of the work removes; each entry says by what. An entry that no longer
 # matches fails the test: delete it then.
-PENDING_UNIT_EDGES = {
-    ("design", "api"): "higs_cli.design becomes a plain function: design/__init__.py stops importing api "
-                       "(an upward import, and the cycle api <-> design)",
-}
+PENDING_UNIT_EDGES: dict[tuple[str, str], str] = {}
 PENDING_MODULE_CYCLES = {
     frozenset({"design.budget", "design.core"}):
         "move design.core.open_loop_metrics (it uses only sim, lti and plant) to sim.metrics",

@@ -11,13 +11,24 @@ import numpy as np
 from higs_cli.io.atomic import write_json
 from higs_cli.report.figures import save_figure, subplots, suptitle, title
 from higs_cli.report.html_page import md_table, md_text, write_report_pages
+from higs_cli.verdicts import GuaranteeKind, GuaranteeModel
 
 
 def _ms(v: float | None, settled: bool | None = True) -> str:
-    """A settling time in ms; ``not settled`` when the run never settled (its value is the segment length)."""
+    """A settling time (ms below 1 s, else s); ``not settled`` when the run never settled (its value is the segment length)."""
     if settled is False:
         return "not settled"
-    return "-" if v is None or not math.isfinite(v) else f"{v * 1e3:.3g} ms"
+    if v is None or not math.isfinite(v):
+        return "-"
+    return f"{v * 1e3:.4g} ms" if v < 1.0 else f"{v:.4g} s"
+
+
+GUARANTEE_KIND = {GuaranteeKind.LOOP_CERTIFICATE: "loop certificate", GuaranteeKind.NI_THEOREM: "NI theorem",
+                  GuaranteeKind.DATA_ONLY: "data only", GuaranteeKind.NONE: "none"}
+GUARANTEE_MODEL = {GuaranteeModel.AS_GIVEN: "the model as given",
+                   GuaranteeModel.NEARBY_NI_PLANT: "a nearby NI plant (within the printed precision)",
+                   GuaranteeModel.FITTED_MODEL: "the fitted model", GuaranteeModel.MEASURED_DATA: "the measured data",
+                   GuaranteeModel.NONE: "-"}
 
 
 def sweep_figure(result: Any, names: tuple[str, ...], reference: Any = None):
@@ -66,7 +77,7 @@ def sweep_figure(result: Any, names: tuple[str, ...], reference: Any = None):
         ax.set_xlabel(f"omega_h{i + 1} [rad/s]" + (f" ({names[i]})" if i < len(names) else ""))
         ax.set_ylabel(f"{sw.metric}{unit}")
         ax.grid(True, which="both", alpha=0.3)
-    fig.colorbar(sc, ax=axes[0].tolist(), label="gain fraction of the LMI optimum", shrink=0.8)
+    fig.colorbar(sc, ax=axes[0].tolist(), label="gain fraction of the K_h search bound", shrink=0.8)
     handles, labels = axes[0][0].get_legend_handles_labels()  # below the axes: never over the points
     fig.legend(handles, labels, loc="outside lower center", ncols=min(4, len(labels)), fontsize=7)
     suptitle(fig, f"omega_h sweep ({sw.n_runs} runs, {sw.context.get('scenario', {}).get('kind', '')})")
@@ -124,31 +135,42 @@ def response_figure(comparison: Any, names: tuple[str, ...]):
 
 
 def narrative(plant: Any, result: Any, comparison: Any | None) -> list[tuple[str, str]]:
-    """(heading, paragraph) pairs explaining the choice."""
+    """(heading, paragraph) pairs explaining the choice; every figure is the delivered controller's."""
     L = result.lmi
     c = result.controller
-    out = [("Guarantee", f"certify verdict **{result.certify_verdict}**: {result.guarantee_text}.")]
+    d = result.delivered
+    gs = result.guarantees
+    lines = []
+    for g in gs:
+        margin = "" if g["margin"] is None else f", margin {g['margin']:.4g}"
+        engine = "" if g["engine"] is None else f", {g['engine']} engine"
+        lines.append(f"- **{GUARANTEE_KIND[g['kind']]}** for {GUARANTEE_MODEL[g['model']]}{engine}{margin}: {g['text']}")
+    out = [("Guarantees", f"certify verdict **{result.certify_verdict}**; the guarantees that hold, strongest first:\n\n"
+            + "\n".join(lines))]
     binding = max(L.requirements, key=lambda r: r.load)
     gains = ", ".join(f"{k:.4g}" for k in c.k_h)
     kh_txt = (f"K_h by the LMI K_h^-1 - sym G(0) >= {L.margin_required:g} I with the DC-gain increase bounded by "
               f"{L.max_dc_gain_increase:g}x, objective {L.objective} (Clarabel status {L.status}, which by itself "
               f"proves nothing). The largest equal gain the bare stability LMI allows is "
               f"1/lambda_max(sym G(0)) = {L.equal_gain_bound:.5g}. The requirement closest to its boundary is "
-              f"'{binding.name}' (load {binding.load:.4g}; 1 = on the boundary). The design uses "
+              f"'{binding.name}' (load {binding.load:.4g}; 1 = on the boundary). The delivered controller uses "
               f"{L.gain_fraction:.3g} of the optimum: k_h = {gains}. "
-              f"Independent check of the final gains: lambda_min(K^-1 - sym G(0)) = {L.margin:.4g} > 0; DC gain from "
-              f"an input disturbance rises by {result.dc_gain_increase:.3g}x in gain mode.")
+              f"Independent check of the delivered gains: lambda_min(K^-1 - sym G(0)) = {L.margin:.4g}; DC gain from "
+              f"an input disturbance rises by up to {result.dc_gain_increase:.3g}x in gain mode.")
     if L.backoff < 1.0:
         kh_txt += f" The solver's point sat on a boundary and was scaled by {L.backoff:.9f} to lie strictly inside."
+    lc = result.loop_check
+    if lc is not None and lc.certified_gain_scale is not None:
+        kh_txt += (f" Certified synthesis: the plant is not NI, so the loop certificate ({lc.engine} engine) is the "
+                   f"guarantee; the K_h search ran inside its certified gain range, and the delivered k_h "
+                   f"({L.gain_fraction:.4g} of the LMI optimum) is certified again.")
     out.append(("Gains", kh_txt))
     sw = result.sweep
     if sw is not None:
-        ch = sw.chosen_dict()
         ref = sw.context.get("first_resonance_rad_s", [])
         rel = ", ".join(f"{w / r:.3g}" for w, r in zip(c.omega_h, ref)) if ref else ""
         imp = sw.context.get("implementation", {})
         rej = sw.rejected_counts()
-        ol = max(np.asarray(sw.open_loop["settling_time_s"], float))
         txt = (f"omega_h by a simulated sweep: {sw.n_runs} runs of the sampled loop at "
                f"{imp.get('sample_rate_hz', 0):g} Hz (delay {imp.get('delay_samples', 0)} samples) on the "
                f"{sw.context.get('scenario', {}).get('kind')} scenario, grid ({sw.layout}) log-spaced around "
@@ -156,11 +178,8 @@ def narrative(plant: Any, result: Any, comparison: Any | None) -> list[tuple[str
                f"acts through omega_h / (k_h omega)), gain scaling "
                f"{'fixed' if len(sw.gain_fractions) == 1 else 'swept jointly over ' + ', '.join(f'{f:g}' for f in sw.gain_fractions)}, "
                f"then refined around the best point. Rejected: "
-               f"{', '.join(f'{n} {r}' for r, n in rej.items()) or 'none'}. Metric {sw.metric}: the chosen "
-               f"omega_h = {', '.join(f'{w:.5g}' for w in c.omega_h)} rad/s ({rel} x resonance) scores "
-               f"{ch['score']:.4g}; worst-output settling {_ms(float(np.max(ch['settling_time_s'])))} against "
-               f"{_ms(ol, all(sw.open_loop.get('settled') or [True]))} in open loop. omega_h does not enter the stability condition, so the sweep can only "
-               f"change performance, not the guarantee.")
+               f"{', '.join(f'{n} {r}' for r, n in rej.items()) or 'none'}. The delivered "
+               f"omega_h = {', '.join(f'{w:.5g}' for w in c.omega_h)} rad/s ({rel} x resonance).")
         for r, v in sw.robustness.items():
             worst = v.get("worst_score")
             val = _ms(worst) if (sw.metric == "settling" and worst is not None) else \
@@ -174,9 +193,28 @@ def narrative(plant: Any, result: Any, comparison: Any | None) -> list[tuple[str
                     "describing-function closed loop; a quasi-linear argument, not a simulation or a guarantee."))
     else:
         out.append(("Integrator frequencies", "omega_h fixed on the command line."))
-    if comparison is not None:
+    if d is not None and d.kind == "time_domain":
+        sc = d.scenario
+        stand_in = (" **This rate is a stand-in** (the plant file sets no implementation.sample_rate_hz): the "
+                    "controller file marks it design.sample_rate_source: stand-in, and higs codegen refuses it "
+                    "without --sample-rate-hz." if d.sample_rate_source == "stand-in" else "")
+        txt = (f"One run of the delivered controller (the simulate API, sampled at {d.sample_rate_hz:g} Hz, delay "
+               f"{d.delay_samples} samples, on the {sc.kind} scenario at {sc.frequency_hz:g} Hz over "
+               f"{sc.duration_s:.4g} s; `higs simulate PLANT --controller FILE` repeats it): worst-output settling "
+               f"{_ms(d.worst_settling_s, d.worst_settling_s is not None)} against "
+               f"{_ms(d.open_loop_worst_settling_s, d.open_loop_worst_settling_s is not None)} in open loop"
+               + (f"; {sw.metric} score {d.score:.4g}" if sw is not None and d.score is not None else "")
+               + ". omega_h does not enter the stability conditions, so the sweep changes performance, not the "
+               "guarantee." + stand_in)
+        out.append(("Delivered controller", txt))
+    elif d is not None:
+        worst = min((r["reduction_db"] for r in d.outputs), default=float("nan"))
+        out.append(("Delivered controller", f"describing-function closed loop of the delivered controller on the "
+                    f"data ({d.engine} HIGS; `higs freq PLANT --controller FILE` repeats it): worst peak "
+                    f"reduction {worst:.2f} dB."))
+    if comparison is not None and (comparison.reference is not None or comparison.reference_error):
         dset = comparison.worst_settling("designed")
-        txt = f"Second path (the simulate API, not the sweep kernel): worst-output settling {_ms(dset)} for the design"
+        txt = f"Worst-output settling {_ms(dset)} for the delivered controller"
         if comparison.reference is not None:
             rset = comparison.worst_settling("reference")
             if dset is not None and rset is not None and dset < rset:
@@ -194,7 +232,7 @@ def narrative(plant: Any, result: Any, comparison: Any | None) -> list[tuple[str
         out.append(("Comparison", txt + "."))
     sg = getattr(result, "small_gain", ())
     carriers = [n for n in result.notes if n.startswith("band ") and "multiplier" in n]
-    if "loop_" in str(getattr(result, "guarantee", "")):
+    if any(g["kind"] == GuaranteeKind.LOOP_CERTIFICATE for g in result.guarantees):
         # the loop certificate proves the hybrid loop; it replaces the per-band small-gain heuristic
         out.append(("Loop certificate", "the closed loop is certified (docs/loop_certificate.md); which multiplier "
                     "carries each frequency band: " + ("; ".join(carriers) if carriers else
@@ -225,7 +263,7 @@ def _table(comparison: Any) -> list[list[str]]:
         dc = r.get("dc_gain_ratio")
         rows.append([md_text(r["design"]), md_text(r["output"]), num(r.get("peak")), _ms(r["settling_time_s"], r.get("settled")),
                      "-" if r["overshoot_pct"] is None else num(r["overshoot_pct"], 3),
-                     num(r["iae"]), "-" if dc is None else f"{num(dc, 3)}x"])
+                     num(r["iae"]), "-" if dc is None else f"{num(dc, 4)}x"])
     return rows
 
 
@@ -247,9 +285,9 @@ def write_report(out_dir: str | Path, plant: Any, result: Any, options: Any, com
         images.append(("response.png", f"{comparison.scenario.kind} response: open loop, design, reference"))
     paras = narrative(plant, result, comparison)
     c = result.controller
-    md = [f"# HIGS design for {md_text(plant.name)}", "", f"**{result.guarantee_text}**", "",
+    md = [f"# HIGS design for {md_text(plant.name)}", "", f"**{md_text(result.headline)}**", "",
           f"Controller `{c.type}`: k\\_h = [{', '.join(f'{k:.6g}' for k in c.k_h)}], "
-          f"omega\\_h = [{', '.join(f'{w:.6g}' for w in c.omega_h)}] rad/s", ""]
+          f"omega\\_h = [{', '.join(f'{w:.6g}' for w in c.omega_h)}] rad/s" + md_text(_rate_text(result)), ""]
     for head, text in paras:
         md += [f"## {head}", "", text, ""]
     table = _table(comparison) if comparison is not None else None
@@ -263,3 +301,13 @@ def write_report(out_dir: str | Path, plant: Any, result: Any, options: Any, com
         data["comparison"] = comparison.to_dict()
     written.append(write_json(out / "design.json", data))
     return written
+
+
+def _rate_text(result: Any) -> str:
+    """The controller's sample rate, marked when it is a stand-in."""
+    d = result.delivered
+    if d is None or d.sample_rate_hz is None:
+        return ""
+    tag = " (STAND-IN: the plant file sets no rate; not the device's)" if d.sample_rate_source == "stand-in" else ""
+    return f", sampled at {d.sample_rate_hz:g} Hz{tag}"
+

@@ -67,7 +67,7 @@ def md_matrix(name: str, M, digits: int = 6) -> list[str]:
     """A real matrix as a Markdown table: one row per matrix row, columns numbered from 1."""
     import numpy as np
 
-    from higs_cli.report.numbers import num
+    from higs_cli.numbers import num
 
     M = np.atleast_2d(np.asarray(M))
     head = [name] + [str(j + 1) for j in range(M.shape[1])]

@@ -97,7 +97,7 @@ def zoom_window(result: Any, i: int) -> tuple[float, float, float | None]:
 
 def settling_text(m: Any, digits: int = 3) -> str:
     """Worst 2 % settling of an output's metrics in ms, or ``not settled`` (never the segment length)."""
-    from higs_cli.report.numbers import num
+    from higs_cli.numbers import num
 
     if m.settling_time_s is None:
         return "-"
