@@ -2,11 +2,14 @@
 
 >>> import higs_cli
 >>> plant = higs_cli.load_plant("mems_2dof")          # the bundled MEMS device, or any plant file
->>> higs_cli.certify(plant).verdict
-'ni_within_precision'
+>>> print(higs_cli.certify(plant).verdict)
+ni_within_precision
 >>> p = higs_cli.Plant.from_matrices([[0, 1], [-4, -0.4]], [[0], [1]], [[1, 0]])
->>> higs_cli.certify(p).verdict
-'strictly_ni'
+>>> print(higs_cli.certify(p).verdict)
+strictly_ni
+>>> ctrl = higs_cli.load_controller("mems_2dof_paper")
+>>> print(higs_cli.certify_loop(plant, ctrl).verdict)   # the loop certificate, every omega_h
+certified
 
 Every name is imported on first use (PEP 562), so ``import higs_cli`` and ``higs --help`` load no
 numerical library.

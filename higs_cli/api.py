@@ -32,6 +32,17 @@ def as_plant(plant: Any) -> Plant:
     -------
     Plant
         ``plant`` itself when it is one.
+
+    Examples
+    --------
+    >>> from higs_cli.api import as_plant
+    >>> as_plant("chain2_collocated").ss.n_states       # a bundled name
+    4
+    >>> try:
+    ...     as_plant(42)
+    ... except ValueError as err:                        # every higs error is a ValueError
+    ...     print(err)
+    argument plant: expected a Plant, a StateSpace, ... got int
     """
     if isinstance(plant, Plant):
         return plant
@@ -62,6 +73,13 @@ def as_controller(controller: Any) -> Controller:
     -------
     Controller
         ``controller`` itself when it is one.
+
+    Examples
+    --------
+    >>> from higs_cli.api import as_controller
+    >>> c = as_controller("mems_2dof_paper")
+    >>> c.type, c.k_h, c.omega_h
+    ('multi_higs', (0.5617, 0.6003), (11516.0, 11560.0))
     """
     if isinstance(controller, Controller):
         return controller
@@ -83,8 +101,23 @@ def certify(plant: Any) -> Any:
     Returns
     -------
     CertifyResult
-        ``verdict`` (``strictly_ni``, ``ni``, ``ni_within_precision``, ``not_ni``), the checks
-        with their numbers, violation bands, the independently checked NI-lemma certificate.
+        ``verdict`` (``strictly_ni``, ``ni``, ``ni_within_precision``, ``undecided``, ``not_ni``),
+        the checks with their numbers, violation bands, the independently checked NI-lemma
+        certificate.
+
+    Examples
+    --------
+    A collocated force/position chain is strictly NI; the same chain with position measured at
+    the other mass is not:
+
+    >>> import higs_cli
+    >>> print(higs_cli.certify("chain2_collocated").verdict)
+    strictly_ni
+    >>> r = higs_cli.certify("noncollocated_chain2")
+    >>> print(r.verdict)
+    not_ni
+    >>> r.to_dict()["verdict"] == r.verdict               # what ``higs certify --json`` writes
+    True
     """
     from higs_cli.ni.core import certify as certify_plant
 
@@ -149,7 +182,7 @@ def simulate(plant: Any, controller: Any, scenario: Any = None, *, engine: str =
     controller : Controller, str or os.PathLike
         The controller (see :func:`as_controller`).
     scenario : Scenario or str, optional
-        A :class:`~higs_cli.sim.scenarios.Scenario`, or its kind: ``pulse`` (the paper's experiment),
+        A :class:`~higs_cli.sim.scenarios.Scenario`, or its kind: ``pulse`` (the reference experiment),
         ``step``, ``sine``, ``chirp``, ``file`` or ``initial``. Default: the scenario the controller was
         designed on (its file's ``design.scenario``), else ``pulse``; a kind equal to the designed one
         takes its parameters as defaults too.
@@ -333,6 +366,20 @@ def describing_function(k_h: float, omega_h: float, omega: Any, *, sample_rate_h
     -------
     numpy.ndarray
         Complex, the shape of ``omega``: ``Re D`` multiplies ``sin``, ``Im D`` ``cos`` of the output.
+
+    Examples
+    --------
+    ``D -> k_h`` well below ``omega_h / k_h``; at ``k_h omega = omega_h`` (switching angle
+    ``pi / 2``) the closed form is ``(k_h / pi) (pi/2 + 1 + j (1 - pi/2))``; far above, the Clegg
+    limit, magnitude ``1.619 omega_h / omega`` and phase ``-38.146`` degrees:
+
+    >>> import numpy as np
+    >>> import higs_cli
+    >>> D = higs_cli.describing_function(k_h=1.0, omega_h=100.0, omega=[0.01, 100.0, 1e7])
+    >>> print(f"{D[0].real:.6f} {D[1].real:.6f} {D[1].imag:.6f}")
+    1.000000 0.818310 -0.181690
+    >>> print(f"{abs(D[2]) * 1e7 / 100.0:.3f} {np.angle(D[2], deg=True):.3f}")
+    1.619 -38.146
     """
     from higs_cli.freq.element import describing_function as df
     from higs_cli.freq.element import sampled_df

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Optional
+from typing import Any, Optional
 
 import typer
 
@@ -184,9 +184,32 @@ def _one_column(path) -> bool:
 
 
 
+def metrics_table(result: Any):
+    """A rich table: open vs closed loop per output, every number with its unit."""
+    from rich.table import Table
+
+    from higs_cli.numbers import num, vs_scale
+
+    def ms(v):
+        return "-" if v is None else num(v * 1e3, 4)
+
+    tab = Table(title=f"{result.scenario.kind} scenario, {result.engine} engine "
+                "(ts2%: worst 2 % settling after an edge; + = not settled by the next edge)", show_lines=False)
+    for col in ("out", "loop", "peak", "overshoot %", "ts2% [ms]", "rise [ms]", "IAE [unit*s]", "final"):
+        tab.add_column(col.replace("[", "\\["), justify="right" if col not in ("out", "loop") else "left", no_wrap=True)
+    for ol, cl in zip(result.metrics["open_loop"], result.metrics["closed_loop"]):
+        for name, m in (("open", ol), ("closed", cl)):
+            st = ms(m.settling_time_s) + ("" if m.settled in (None, True) else "+")
+            ovs = "-" if m.overshoot_pct is None else num(m.overshoot_pct, 3)
+            # a final value below the round-off of the run's peak is 0 (not 5.231e-61)
+            tab.add_row(esc(m.output) if name == "open" else "", name, num(m.peak), ovs, st, ms(m.rise_time_s),
+                        num(m.iae), vs_scale(m.final_value, max(ol.peak, cl.peak)))
+    return tab
+
+
+
 def _print(res, out, json_path, fmt="csv") -> None:
     from higs_cli.numbers import num
-    from higs_cli.report.sim_report import metrics_table
 
     con = stdout_console()
     print_table(metrics_table(res), con)
