@@ -32,7 +32,7 @@ def _run(env: dict, out: Path) -> float:
 
 
 def _imports(env: dict) -> list[tuple[float, str]]:
-    p = subprocess.run([sys.executable, "-X", "importtime", "-c", "import higs_cli.cli.app, higs_cli.design.core"],
+    p = subprocess.run([sys.executable, "-X", "importtime", "-c", "import higs_cli.cli.app, higs_cli.synthesis.core"],
                        env=env, capture_output=True, text=True)
     rows = []
     for line in p.stderr.splitlines():
@@ -64,7 +64,7 @@ def main(argv: list[str]) -> str:
              f"| warm (median of {warm}) | {med:.2f} |",
              f"| cold / warm, no helper | {cold0 / med:.2f} |", f"| cold / warm, helper | {cold / med:.2f} |", "",
              "Core stages of the last warm run (s): " + ", ".join(f"{k} {v:.2f}" for k, v in core.items()), "",
-             "Largest cumulative imports of `import higs_cli.cli.app, higs_cli.design.core` (s):", ""]
+             "Largest cumulative imports of `import higs_cli.cli.app, higs_cli.synthesis.core` (s):", ""]
     lines += [f"- {t:.3f} {name.strip()}" for t, name in imps]
     text = "\n".join(lines) + f"\n\nload average {os.getloadavg()[0]:.2f}, {os.cpu_count()} CPU(s)\n"
     if argv:

@@ -19,8 +19,6 @@ from __future__ import annotations
 
 import importlib
 import importlib.util
-import sys
-import types
 from typing import Any
 
 __version__ = "0.1.0"
@@ -39,10 +37,10 @@ _LAZY: dict[str, tuple[str, str]] = {
     "simulate": ("higs_cli.api", "simulate"),
     "describing_function": ("higs_cli.api", "describing_function"),
     "frequency_response": ("higs_cli.api", "frequency_response"),
-    "DesignOptions": ("higs_cli.design.options", "DesignOptions"),
+    "DesignOptions": ("higs_cli.synthesis.options", "DesignOptions"),
     "Scenario": ("higs_cli.sim.scenarios", "Scenario"),
     "CertifyResult": ("higs_cli.ni.result", "CertifyResult"),
-    "DesignResult": ("higs_cli.design.result", "DesignResult"),
+    "DesignResult": ("higs_cli.synthesis.result", "DesignResult"),
     "SimResult": ("higs_cli.sim.engine", "SimResult"),
     "FreqResult": ("higs_cli.freq.loop", "FreqResult"),
     "HigsError": ("higs_cli.errors", "HigsError"),
@@ -82,16 +80,3 @@ def __getattr__(name: str) -> Any:
 def __dir__() -> list[str]:
     return sorted([*__all__, "__version__"])
 
-
-class _Package(types.ModuleType):
-    """``higs_cli`` itself. Importing a subpackage makes Python bind it as an attribute of its parent;
-    ``higs_cli.design`` is the API function, so the subpackage of the same name (its core, reached by
-    ``from higs_cli.design import ...``) must not replace it."""
-
-    def __setattr__(self, name: str, value: Any) -> None:
-        if name == "design" and isinstance(value, types.ModuleType):
-            return
-        super().__setattr__(name, value)
-
-
-sys.modules[__name__].__class__ = _Package

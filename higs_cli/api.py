@@ -139,7 +139,7 @@ def design(plant: Any, options: Any = None, *, certify_result: Any = None,
     progress : callable(done, total, label), optional
         Called as the sweep advances.
     **option_fields
-        Any :class:`~higs_cli.design.DesignOptions` field, replacing the one in ``options``, e.g.
+        Any :class:`~higs_cli.synthesis.DesignOptions` field, replacing the one in ``options``, e.g.
         ``ctrl_type="multi_higs"``, ``margin=0.1``, ``omega_h=(6000, 6000)``, ``force=True``;
         ``scenario`` may be a kind (``"pulse"`` or ``"step"``).
 
@@ -151,8 +151,8 @@ def design(plant: Any, options: Any = None, *, certify_result: Any = None,
         (``result.delivered``), the LMI margins and the sweep. For a plant that is not NI the K_h search
         runs inside the loop certificate's certified gain range (certified synthesis, docs/design.md).
     """
-    from higs_cli.design.core import design_controller
-    from higs_cli.design.options import DesignOptions
+    from higs_cli.synthesis.core import design_controller
+    from higs_cli.synthesis.options import DesignOptions
     from higs_cli.sim.scenarios import Scenario
 
     opts = options if options is not None else DesignOptions()

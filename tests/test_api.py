@@ -7,6 +7,7 @@ import json
 import re
 import subprocess
 import sys
+import types
 
 import numpy as np
 import pytest
@@ -277,11 +278,13 @@ def freqresp_at(ss, w):
 
 # ---------------------------------------------------------------- one front door: the API and the commands agree
 def test_design_is_a_plain_function_whatever_was_imported():
-    from higs_cli.design import DesignOptions, design_controller  # the core package, imported first
+    """The API function and the core package have different names (higs_cli.synthesis), so no import rebinds either."""
+    import higs_cli.synthesis.core  # noqa: F401 - the core package, imported first
+    from higs_cli.synthesis import DesignOptions, design_controller
 
     assert inspect.isfunction(higs_cli.design) and higs_cli.design is higs_cli.api.design
     assert DesignOptions is higs_cli.DesignOptions and design_controller is not higs_cli.design
-    assert "design_controller" in vars(sys.modules["higs_cli.design"]) and not hasattr(sys.modules["higs_cli.design"], "__call__")
+    assert type(sys.modules["higs_cli"]) is types.ModuleType  # the package is not re-classed
 
 
 def _cli_json(tmp_path, *args):

@@ -241,7 +241,7 @@ def test_certify_details_have_no_numpy_array_repr():
 
 # ---------------------------------------------------------------- 4: narrow-ridge warning
 def test_robustness_warning_factor():
-    from higs_cli.design.sweep import ROBUST_FACTOR, robustness_warning
+    from higs_cli.synthesis.sweep import ROBUST_FACTOR, robustness_warning
 
     ok = {"0.05": {"runs": 8, "worst_score": 1.1, "rejected": 0, "parameter": "omega_h", "radius": 0.05},
           "k_h 0.1": {"runs": 8, "worst_score": 1.2, "rejected": 0, "parameter": "k_h", "radius": 0.1}}
@@ -258,7 +258,7 @@ def test_robustness_warning_factor():
 
 # ---------------------------------------------------------------- 3: the trade-off in the design table
 def test_design_rows_show_peak_and_dc_gain_rise(one_mode):
-    from higs_cli.design.compare import compare_designs
+    from higs_cli.synthesis.compare import compare_designs
     from higs_cli.io.files import load_controller, load_plant
     from higs_cli.lti import dc_gain
     from higs_cli.sim.scenarios import Scenario

@@ -11,8 +11,8 @@ Layers, bottom to top (a module may import its own layer and the layers below, n
    atomic writers, names from files made safe, JSON conversion, memory and time budgets. The
    numerical cores use these helpers (a budget, a name in a C comment), so io sits below them; it
    never imports a core type (``make_scenario``, which builds a ``Scenario``, is in ``sim``).
-4. **cores** - the numerics: ``ni``, ``sim``, ``freq``, ``loop``, ``design``, ``fit``, ``codegen``.
-   They import each other without a cycle (ni, sim < loop < design < fit; freq < design; sim <
+4. **cores** - the numerics: ``ni``, ``sim``, ``freq``, ``loop``, ``synthesis``, ``fit``, ``codegen``.
+   They import each other without a cycle (ni, sim < loop < synthesis < fit; freq < synthesis; sim <
    codegen).
 5. **api** - ``higs_cli.api`` and the package's ``__init__`` (the public names).
 6. **shell** - ``report`` (Markdown/HTML/PNG writers) and ``batch`` (many plants, worker processes).
@@ -42,7 +42,7 @@ LAYERS = {
     "lti": ("lti",),
     "model": ("plant", "controller"),
     "io": ("io",),
-    "cores": ("ni", "sim", "freq", "loop", "design", "fit", "codegen"),
+    "cores": ("ni", "sim", "freq", "loop", "synthesis", "fit", "codegen"),
     "api": ("api", ROOT),
     "shell": ("report", "batch"),
     "cli": ("cli", "__main__"),
@@ -55,8 +55,8 @@ TERMINAL = ("rich", "typer")  # terminal output: the cli layer only
 # matches fails the test: delete it then.
 PENDING_UNIT_EDGES: dict[tuple[str, str], str] = {}
 PENDING_MODULE_CYCLES = {
-    frozenset({"design.budget", "design.core"}):
-        "move design.core.open_loop_metrics (it uses only sim, lti and plant) to sim.metrics",
+    frozenset({"synthesis.budget", "synthesis.core"}):
+        "move synthesis.core.open_loop_metrics (it uses only sim, lti and plant) to sim.metrics",
 }
 
 

@@ -295,8 +295,8 @@ def test_headline_closed_loop_numbers(ref_paper):
 # ---------------------------------------------------------------- 2 + 3. design
 @pytest.fixture(scope="module")
 def designed(plant):
-    from higs_cli.design import design_controller as design
-    from higs_cli.design.options import DesignOptions
+    from higs_cli.synthesis import design_controller as design
+    from higs_cli.synthesis.options import DesignOptions
     return design(plant, DesignOptions())
 
 

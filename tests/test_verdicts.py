@@ -115,7 +115,7 @@ def test_guarantee_keys_join_and_split():
 
 
 def test_every_guarantee_a_design_can_carry_has_its_text():
-    from higs_cli.design.result import GUARANTEES
+    from higs_cli.synthesis.result import GUARANTEES
 
     assert set(Guarantee) <= set(GUARANTEES)
     assert all(primary_guarantee(k) in set(Guarantee) for k in GUARANTEES)

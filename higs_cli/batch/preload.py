@@ -7,7 +7,7 @@ error row for the plants that need it, instead of taking the forkserver (and eve
 import importlib
 
 for _name in ("numpy", "scipy.linalg", "scipy.optimize", "yaml", "cvxpy", "clarabel", "higs_cli.io.files", "higs_cli.batch.worker", "higs_cli.batch.steps",
-              "higs_cli.ni", "higs_cli.design", "higs_cli.design.core", "higs_cli.sim.engine"):
+              "higs_cli.ni", "higs_cli.synthesis", "higs_cli.synthesis.core", "higs_cli.sim.engine"):
     try:
         importlib.import_module(_name)
     except Exception:  # noqa: BLE001 - see the module docstring

@@ -99,15 +99,15 @@ def step_certify(plant: Plant, context: dict) -> dict:
 
 # ---------------------------------------------------------------- design
 def step_design(plant: Plant, context: dict) -> dict:
-    """``higs_cli.design.design`` with default options: chosen K_h, omega_h, LMI margin."""
+    """``higs_cli.synthesis.design`` with default options: chosen K_h, omega_h, LMI margin."""
     cert = context.get("certify")
     if cert is not None and str(cert.verdict) in NO_NI_PLANT:
         raise StepSkipped(f"plant is not certified NI (certify verdict {cert.verdict}): no HIGS design")
-    from higs_cli.design import DesignOptions
-    from higs_cli.design import design_controller as design
+    from higs_cli.synthesis import DesignOptions
+    from higs_cli.synthesis import design_controller as design
 
     if plant.ss is not None and plant.expect.get("design") != "designed":
-        from higs_cli.design.core import _dc_gain_or_refuse
+        from higs_cli.synthesis.core import _dc_gain_or_refuse
         from higs_cli.errors import NegativeResult
 
         try:  # the design theorem needs a finite G(0): a pole at s = 0 is outside it, like a non-NI plant

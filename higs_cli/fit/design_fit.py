@@ -63,7 +63,7 @@ def design_on_fit(plant: Plant, options: Any, *, fit_options: dict[str, Any] | N
     NegativeResult
         The fitted model is not certified NI (then no guarantee can be stated).
     """
-    from higs_cli.design import design_controller as design
+    from higs_cli.synthesis import design_controller as design
     from higs_cli.fit import fit_frd
     from higs_cli.freq.loop import frequency_response
 
@@ -97,7 +97,7 @@ def design_on_fit(plant: Plant, options: Any, *, fit_options: dict[str, Any] | N
         notes.append("loop certificate (every omega_h): on the fitted model "
                      f"{certs['model']['verdict']}; its frequency condition on the measured data "
                      f"{certs['data']['verdict']}")
-    from higs_cli.design.result import fitted_guarantee
+    from higs_cli.synthesis.result import fitted_guarantee
 
     guarantee = fitted_guarantee(res.guarantee)
     res = replace(res, guarantee=guarantee, notes=tuple(notes), warnings=tuple(warnings),

@@ -239,7 +239,7 @@ def narrative(plant: Any, result: Any, comparison: Any | None) -> list[tuple[str
                                                        "see higs certify --controller --engine continuous") + "."))
         sg = ()
     if sg:
-        from higs_cli.design.small_gain import NOTE, describe
+        from higs_cli.synthesis.small_gain import NOTE, describe
 
         ok = all(b.below_one for b in sg)
         lines = [describe(b) for b in sg]

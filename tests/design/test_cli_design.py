@@ -27,7 +27,7 @@ def main_job(tmp_path_factory):
 
 
 def test_main_job_outputs(main_job, mems_plant):
-    from higs_cli.design.lmi import gain_report
+    from higs_cli.synthesis.lmi import gain_report
     from higs_cli.io.files import load_controller
     from higs_cli.lti import dc_gain
 

@@ -7,9 +7,9 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from higs_cli.design import DesignOptions, controller_yaml
-from higs_cli.design import design_controller as design
-from higs_cli.design.lmi import gain_report
+from higs_cli.synthesis import DesignOptions, controller_yaml
+from higs_cli.synthesis import design_controller as design
+from higs_cli.synthesis.lmi import gain_report
 from higs_cli.errors import InputError, NegativeResult
 from higs_cli.lti import dc_gain
 from higs_cli.lti.models import modal_plant
@@ -144,7 +144,7 @@ def test_fixed_objective_sweeps_only_omega(mems_plant):
 
 
 def test_scenario_adapts_to_slow_plants(mems_plant):
-    from higs_cli.design.core import resolve_scenario
+    from higs_cli.synthesis.core import resolve_scenario
 
     sc, notes = resolve_scenario(mems_plant, DesignOptions())
     assert sc == Scenario() and not notes          # the paper's experiment, unchanged for the MEMS

@@ -11,7 +11,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from higs_cli.design import sweep as sw
+from higs_cli.synthesis import sweep as sw
 from tests.design.test_sweep import fake_batch  # scoring function in place of the batch kernel
 
 
@@ -76,7 +76,7 @@ def test_robustness_in_one_call_equals_separate_calls(ctype, c):
 def test_spec_keeps_the_plant_bits(mems_plant):
     import json
 
-    from higs_cli.design import warmup
+    from higs_cli.synthesis import warmup
     from higs_cli.plant import Implementation
 
     data = json.loads(json.dumps(warmup.spec(mems_plant.ss, "multi_higs", Implementation(sample_rate_hz=8e4), True)))
@@ -85,7 +85,7 @@ def test_spec_keeps_the_plant_bits(mems_plant):
 
 
 def test_no_helper_when_disabled_or_without_a_model(monkeypatch, mems_plant):
-    from higs_cli.design import DesignOptions, warmup
+    from higs_cli.synthesis import DesignOptions, warmup
 
     monkeypatch.setenv("HIGS_WARMUP", "0")
     assert warmup.start_for_design(mems_plant, DesignOptions(), True) is None
@@ -101,10 +101,10 @@ _AFTER_HELPER = r"""
 import json, sys
 import numpy as np
 from numba.core import event
-from higs_cli.design import DesignOptions, warmup
-from higs_cli.design.compare import compare_designs
-from higs_cli.design.core import open_loop_metrics, resolve_scenario, sweep_implementation
-from higs_cli.design.sweep import CHUNK
+from higs_cli.synthesis import DesignOptions, warmup
+from higs_cli.synthesis.compare import compare_designs
+from higs_cli.synthesis.core import open_loop_metrics, resolve_scenario, sweep_implementation
+from higs_cli.synthesis.sweep import CHUNK
 from higs_cli.io.files import load_controller, load_plant
 from higs_cli.sim.batch import sweep
 plant, ref = load_plant(sys.argv[1]), load_controller(sys.argv[2])
@@ -132,8 +132,8 @@ def test_after_the_helper_the_design_compiles_no_sweep_or_comparison_kernel(tmp_
     import subprocess
     import sys
 
-    from higs_cli.design import DesignOptions, warmup
-    from higs_cli.design.core import resolve_scenario, sweep_implementation
+    from higs_cli.synthesis import DesignOptions, warmup
+    from higs_cli.synthesis.core import resolve_scenario, sweep_implementation
     from tests.conftest import MEMS_FILE, PAPER_CTRL_FILE
 
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "numba"), HIGS_KERNEL_CACHE=str(tmp_path / "kern"))
@@ -141,7 +141,7 @@ def test_after_the_helper_the_design_compiles_no_sweep_or_comparison_kernel(tmp_
     sc, _ = resolve_scenario(mems_plant, opts)
     imp, _ = sweep_implementation(mems_plant, opts, sc.duration_s)
     data = json.dumps(warmup.spec(mems_plant.ss, "multi_higs", imp, True))
-    subprocess.run([sys.executable, "-m", "higs_cli.design.warmup"], input=data.encode(), env=env, check=True,
+    subprocess.run([sys.executable, "-m", "higs_cli.synthesis.warmup"], input=data.encode(), env=env, check=True,
                    timeout=1800)
     out = subprocess.run([sys.executable, "-c", _AFTER_HELPER, str(MEMS_FILE), str(PAPER_CTRL_FILE)], env=env,
                          capture_output=True, text=True, timeout=1800)
@@ -155,7 +155,7 @@ def test_wait_for_returns_on_the_stage_line_or_the_end():
     import subprocess
     import sys
 
-    from higs_cli.design import warmup
+    from higs_cli.synthesis import warmup
 
     talk = subprocess.Popen([sys.executable, "-c", "import sys, time; print('other'); print('sweep', flush=True); "
                              "sys.stdin.read()"], stdin=subprocess.PIPE, stdout=subprocess.PIPE)
@@ -171,8 +171,8 @@ def test_wait_for_returns_on_the_stage_line_or_the_end():
 
 
 def test_before_sweep_hook_runs_once_before_the_first_sweep_run(mems_plant):
-    from higs_cli.design import DesignOptions
-    from higs_cli.design import design_controller as design
+    from higs_cli.synthesis import DesignOptions
+    from higs_cli.synthesis import design_controller as design
 
     events: list[str] = []
 

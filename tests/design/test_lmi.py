@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from higs_cli.design.lmi import gain_report, solve_gains
+from higs_cli.synthesis.lmi import gain_report, solve_gains
 from higs_cli.errors import NegativeResult
 from higs_cli.lti import dc_gain
 

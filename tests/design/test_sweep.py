@@ -8,7 +8,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from higs_cli.design.sweep import run_sweep, score_runs
+from higs_cli.synthesis.sweep import run_sweep, score_runs
 
 
 def fake_batch(fn, p=1, calls=None):
@@ -103,7 +103,7 @@ def test_mix_metric_normalizes_by_open_loop():
 def test_real_kernel_sweep_matches_brute_force():
     """SISO modal plant (zeta 0.3): the coarse + refined sweep reaches the brute-force minimum
     settling time over a 400-point grid of the same batch kernel (within one sample)."""
-    from higs_cli.design.lmi import solve_gains
+    from higs_cli.synthesis.lmi import solve_gains
     from higs_cli.lti import dc_gain
     from higs_cli.lti.models import modal_plant
     from higs_cli.plant import Implementation

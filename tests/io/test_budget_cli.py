@@ -15,7 +15,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from higs_cli.data import configs_dir, plants_dir
-from higs_cli.design import budget as design_budget
+from higs_cli.synthesis import budget as design_budget
 from higs_cli.errors import ArgumentError
 from higs_cli.io import budget
 from tests.conftest import MEMS_FILE  # noqa: E402  (the installed package's bundled plant)
@@ -151,8 +151,8 @@ def test_floor3_never_rounds_up(x):
 
 def test_runs_bound_holds_for_a_real_sweep():
     """Second method: the runs a real design made never exceed the bound counted beforehand."""
-    from higs_cli.design import design_controller as design
-    from higs_cli.design.options import DesignOptions
+    from higs_cli.synthesis import design_controller as design
+    from higs_cli.synthesis.options import DesignOptions
     from higs_cli.io.files import load_plant
 
     plant = load_plant(plants_dir() / "undamped_oscillator.yaml")
@@ -165,8 +165,8 @@ def test_runs_bound_holds_for_a_real_sweep():
 
 
 def test_design_largest_accepted_duration_is_accepted_and_just_past_refused(mems_plant):
-    from higs_cli.design.core import resolve_scenario, sweep_implementation
-    from higs_cli.design.options import DesignOptions
+    from higs_cli.synthesis.core import resolve_scenario, sweep_implementation
+    from higs_cli.synthesis.options import DesignOptions
 
     opts = DesignOptions(adapt_scenario=False)
     sc, _ = resolve_scenario(mems_plant, opts)

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from higs_cli.design import DesignOptions
-from higs_cli.design import design_controller as design
+from higs_cli.synthesis import DesignOptions
+from higs_cli.synthesis import design_controller as design
 from higs_cli.io.files import load_plant
 from higs_cli.loop import certify_loop
 
@@ -28,7 +28,7 @@ def test_mems_design_states_both_statements(mems_plant):
     # ... and the loop certificate for the printed plant, in the notes and in the controller file
     loop = r.controller.extra["loop_guarantee"]
     assert "loop certificate" in loop and "model as given" in loop and "sampled loop" in loop
-    from higs_cli.design import controller_yaml
+    from higs_cli.synthesis import controller_yaml
 
     assert "loop_guarantee" in controller_yaml(r)
     assert np.all(np.asarray(r.controller.k_h) > 0)

@@ -113,7 +113,7 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         import math
 
-        from higs_cli.design import DesignOptions
+        from higs_cli.synthesis import DesignOptions
         from higs_cli.errors import InputError
         from higs_cli.io.files import load_controller, load_plant
         from higs_cli.sim.scenarios import Scenario
@@ -169,12 +169,12 @@ def register(app: typer.Typer) -> None:
             err.print("[yellow]warning:[/] --compare needs a state-space model to simulate; skipped for this FRD-only plant")
         d = result.delivered
         if d is not None and d.kind == "time_domain":
-            from higs_cli.design.compare import compare_designs
+            from higs_cli.synthesis.compare import compare_designs
 
             comparison = compare_designs(plant, result.controller, d.scenario, ref if plant.ss is not None else None,
                                          reference_name=(ref.name or compare.stem) if ref is not None else "",
                                          designed=d.run)
-        from higs_cli.design import controller_yaml
+        from higs_cli.synthesis import controller_yaml
         from higs_cli.io.atomic import write_text
 
         if out is not None:
@@ -354,7 +354,7 @@ def _summary(result, comparison, out, report) -> None:
                   f"sampled at {d.sample_rate_hz:g} Hz{' [stand-in rate]' if d.sample_rate_source == 'stand-in' else ''}): "
                   f"worst-output settling {_settling(d.worst_settling_s)}, open loop {_settling(d.open_loop_worst_settling_s)}")
     if result.small_gain:
-        from higs_cli.design.small_gain import NOTE, describe
+        from higs_cli.synthesis.small_gain import NOTE, describe
 
         con.print("small-gain check on certify's violation bands (one line per band):")
         for b in result.small_gain:

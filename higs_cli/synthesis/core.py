@@ -13,13 +13,13 @@ from typing import Any, Callable
 import numpy as np
 
 from higs_cli.controller import Controller
-from higs_cli.design.lmi import LmiResult, solve_gains
-from higs_cli.design.options import DesignOptions
-from higs_cli.design.resonance import default_grid, first_resonance
-from higs_cli.design.loop_guarantee import LOOP_GUARANTEES
-from higs_cli.design.result import Delivered, DesignResult, SweepOutcome
-from higs_cli.design.small_gain import higs_gain_bound, small_gain_bands
-from higs_cli.design.sweep import Progress, run_sweep
+from higs_cli.synthesis.lmi import LmiResult, solve_gains
+from higs_cli.synthesis.options import DesignOptions
+from higs_cli.synthesis.resonance import default_grid, first_resonance
+from higs_cli.synthesis.loop_guarantee import LOOP_GUARANTEES
+from higs_cli.synthesis.result import Delivered, DesignResult, SweepOutcome
+from higs_cli.synthesis.small_gain import higs_gain_bound, small_gain_bands
+from higs_cli.synthesis.sweep import Progress, run_sweep
 from higs_cli.errors import ArgumentError, InputError, NegativeResult
 from higs_cli.lti import dc_gain
 from higs_cli.plant import Implementation, Plant
@@ -168,8 +168,8 @@ def open_loop_metrics(plant: Plant, scenario, implementation: Implementation) ->
 
 def _check_design_budget(plant: Plant, ctype: str, options: DesignOptions, scenario: Any,
                          implementation: Any) -> None:
-    """Refuse a sweep past its work or measured-memory limit, before any run (:mod:`higs_cli.design.budget`)."""
-    from higs_cli.design.budget import check_design_budget
+    """Refuse a sweep past its work or measured-memory limit, before any run (:mod:`higs_cli.synthesis.budget`)."""
+    from higs_cli.synthesis.budget import check_design_budget
 
     check_design_budget(plant, ctype, options, scenario, implementation)
 
@@ -233,10 +233,10 @@ def design_controller(plant: Plant, options: DesignOptions, *, certify_result: A
     timings["certify"] = time.perf_counter() - t0
     verdict = certify_result.verdict
     summary = getattr(certify_result, "summary", "")
-    # not NI: the loop certificate (higs_cli.design.loop_guarantee) is the only guarantee: certified synthesis
+    # not NI: the loop certificate (higs_cli.synthesis.loop_guarantee) is the only guarantee: certified synthesis
     certified_synthesis = verdict in NO_NI_PLANT and plant.ss is not None and not options.force
     if certified_synthesis:
-        from higs_cli.design.loop_guarantee import precheck
+        from higs_cli.synthesis.loop_guarantee import precheck
 
         precheck(plant, verdict, summary)
     guarantee, warnings = gatekeep(verdict, options.force or certified_synthesis, plant, summary)
@@ -272,7 +272,7 @@ def design_controller(plant: Plant, options: DesignOptions, *, certify_result: A
     timings["lmi"] = time.perf_counter() - t0
     warnings += list(lmi.warnings)
 
-    from higs_cli.design.loop_guarantee import certificate_engine, certified_cap, check_delivered
+    from higs_cli.synthesis.loop_guarantee import certificate_engine, certified_cap, check_delivered
 
     # the certificate is for the device's loop: the sampled one at the plant's real rate, else the continuous one
     cert_engine = certificate_engine(plant, options.implementation)
@@ -341,7 +341,7 @@ def design_controller(plant: Plant, options: DesignOptions, *, certify_result: A
             raise NegativeResult(f"{plant.name}: no omega_h on the grid is acceptable{where} ({sweep.n_runs} runs: "
                                  f"{counts}); widen the grid, relax max_overshoot or lengthen the scenario")
         i = sweep.chosen
-        from higs_cli.design.sweep import robustness_warning
+        from higs_cli.synthesis.sweep import robustness_warning
 
         ridge = robustness_warning(float(sweep.scores[i]), sweep.robustness, sweep.metric)
         if ridge:
@@ -458,7 +458,7 @@ def deliver(plant: Plant, ctrl: Controller, scenario: Any, lmi: LmiResult, optio
         return Delivered(kind="frequency_domain", engine=engine, sample_rate_hz=fs, sample_rate_source=rate_source,
                          delay_samples=imp.delay, outputs=rows, lmi_margin=lmi.margin,
                          dc_gain_increase=lmi.dc_gain_increase, run=fr)
-    from higs_cli.design.sweep import score_runs
+    from higs_cli.synthesis.sweep import score_runs
     from higs_cli.sim import simulate
 
     run = simulate(plant, ctrl, scenario)

@@ -17,7 +17,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from higs_cli.design.result import SweepOutcome
+from higs_cli.synthesis.result import SweepOutcome
 
 METRICS = ("settling", "overshoot", "iae", "mix")
 MAX_FULL_GRID = 4000       # runs of the coarse stage before switching to the common-ratio grid

@@ -3,10 +3,10 @@
 On an empty numba cache a design compiles three kernels one after the other (the open loop, the
 sweep's chunk kernel, the closed loop the comparison simulates), each several seconds. While the
 main process imports cvxpy and certifies the plant (single-threaded, seconds), the second core is
-idle: :func:`start` runs ``python -m higs_cli.design.warmup`` there, which runs one tiny sweep and one
+idle: :func:`start` runs ``python -m higs_cli.synthesis.warmup`` there, which runs one tiny sweep and one
 short closed-loop simulation of the plant's shape, so numba compiles exactly the kernels the design
 will call and writes them to its on-disk cache. The main process waits for the helper's "sweep"
-line right before its first sweep run (the ``before_sweep`` hook of :func:`higs_cli.design.design`) and
+line right before its first sweep run (the ``before_sweep`` hook of :func:`higs_cli.synthesis.design`) and
 for its end before the comparison, then loads the kernels instead of compiling them again. The
 open-loop kernel, needed first, the main process normally compiles itself (the helper's comparison
 runs an open loop too and loads it if it is cached by then).
@@ -49,7 +49,7 @@ def kernels_cached(ss: Any, ctrl_type: str, implementation: Any) -> bool:
     worst case is a helper not started, never a wrong result.
     """
     try:
-        from higs_cli.design.sweep import CHUNK
+        from higs_cli.synthesis.sweep import CHUNK
         from higs_cli.sim import codegen_kernels as cg
         from higs_cli.sim import kernels_batch as kb
         from higs_cli.sim.discrete import CTYPE
@@ -85,7 +85,7 @@ def start(ss: Any, ctrl_type: str, implementation: Any, closed_loop: bool) -> su
     if np.any(np.asarray(ss.D) != 0) or kernels_cached(ss, ctrl_type, implementation):
         return None
     try:
-        proc = subprocess.Popen([sys.executable, "-m", "higs_cli.design.warmup"], stdin=subprocess.PIPE,
+        proc = subprocess.Popen([sys.executable, "-m", "higs_cli.synthesis.warmup"], stdin=subprocess.PIPE,
                                 stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)
         assert proc.stdin is not None
         proc.stdin.write(json.dumps(spec(ss, ctrl_type, implementation, closed_loop)).encode())
@@ -96,12 +96,12 @@ def start(ss: Any, ctrl_type: str, implementation: Any, closed_loop: bool) -> su
 
 
 def start_for_design(plant: Any, options: Any, closed_loop: bool) -> subprocess.Popen | None:
-    """:func:`start` for what :func:`higs_cli.design.design` will simulate with ``options``; None on any
+    """:func:`start` for what :func:`higs_cli.synthesis.design` will simulate with ``options``; None on any
     doubt (the design itself then reports a bad plant or option as usual)."""
     if plant.ss is None or options.omega_h is not None:   # no sweep: nothing to compile ahead of need
         return None
     try:
-        from higs_cli.design.core import controller_type, resolve_scenario, sweep_implementation
+        from higs_cli.synthesis.core import controller_type, resolve_scenario, sweep_implementation
 
         ctype = controller_type(plant, options.ctrl_type)
         scenario, _ = resolve_scenario(plant, options)
@@ -163,7 +163,7 @@ def stop(proc: subprocess.Popen | None) -> None:
 def warm(data: dict[str, Any], done: Any = None) -> list[str]:
     """Make the calls of a design of this shape once, short (compiling their kernels into numba's cache).
 
-    The sweep gets one run, the comparison's closed loop (what :func:`higs_cli.design.compare.compare_designs`
+    The sweep gets one run, the comparison's closed loop (what :func:`higs_cli.synthesis.compare.compare_designs`
     simulates) a few milliseconds of a pulse train: the argument types, and so the compiled
     specialisations, are those of the design. ``done(stage)`` is called after each stage. Returns what ran.
     """

@@ -5,10 +5,10 @@ core: :func:`design_controller`, :class:`DesignOptions`, :class:`DesignResult`, 
 :class:`LmiResult`, :func:`controller_yaml`.
 """
 
-from higs_cli.design.core import design_controller
-from higs_cli.design.lmi import LmiResult, solve_gains
-from higs_cli.design.options import DesignOptions
-from higs_cli.design.result import Delivered, DesignResult, SweepOutcome, controller_yaml
+from higs_cli.synthesis.core import design_controller
+from higs_cli.synthesis.lmi import LmiResult, solve_gains
+from higs_cli.synthesis.options import DesignOptions
+from higs_cli.synthesis.result import Delivered, DesignResult, SweepOutcome, controller_yaml
 
 __all__ = ["design_controller", "DesignOptions", "DesignResult", "Delivered", "SweepOutcome", "LmiResult",
            "solve_gains", "controller_yaml"]

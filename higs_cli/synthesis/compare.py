@@ -2,7 +2,7 @@
 
 Runs the full simulation API (:func:`higs_cli.sim.simulate`, discrete engine, the design's
 implementation), independently of the sweep's batch kernel; the design's own run is the one of
-:attr:`higs_cli.design.result.Delivered.run`, so the table repeats the delivered figures.
+:attr:`higs_cli.synthesis.result.Delivered.run`, so the table repeats the delivered figures.
 """
 
 from __future__ import annotations

@@ -37,9 +37,9 @@ def state_weight(n_states: int) -> float:
 
 def sweep_runs_bound(n_channels: int, grid_sizes: list[int], fractions: tuple[float, ...],
                      refine_rounds: int) -> int:
-    """An upper bound on the runs of :func:`higs_cli.design.sweep.run_sweep` (points that repeat
+    """An upper bound on the runs of :func:`higs_cli.synthesis.sweep.run_sweep` (points that repeat
     or are not admissible are skipped there, so the sweep runs at most this many)."""
-    from higs_cli.design import sweep as sw
+    from higs_cli.synthesis import sweep as sw
 
     c = n_channels
     grid = [np.ones(int(s)) for s in grid_sizes]
@@ -58,7 +58,7 @@ def sweep_runs_bound(n_channels: int, grid_sizes: list[int], fractions: tuple[fl
 
 def runs_bound(plant: Any, ctype: str, options: Any) -> int:
     """Upper bound on the sweep runs of ``design(plant, options)`` (0 without a sweep)."""
-    from higs_cli.design.resonance import first_resonance
+    from higs_cli.synthesis.resonance import first_resonance
 
     if options.omega_h is not None or plant.ss is None:
         return 0
@@ -112,8 +112,8 @@ def _probe_run(plant: Any, ctype: str, scenario: Any, implementation: Any):
     """``run(n)``: what the design allocates per sample, on ``n`` samples (open-loop metrics, one
     sweep run, then two simulations held together as in the comparison of the report)."""
     from higs_cli.controller import Controller
-    from higs_cli.design.core import open_loop_metrics
-    from higs_cli.design.resonance import first_resonance
+    from higs_cli.synthesis.core import open_loop_metrics
+    from higs_cli.synthesis.resonance import first_resonance
     from higs_cli.sim import simulate
     from higs_cli.sim.batch import sweep
 

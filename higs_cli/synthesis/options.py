@@ -6,9 +6,9 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-from higs_cli.design.lmi import OBJECTIVES
-from higs_cli.design.resonance import GRID_POINTS, GRID_SPAN
-from higs_cli.design.sweep import METRICS
+from higs_cli.synthesis.lmi import OBJECTIVES
+from higs_cli.synthesis.resonance import GRID_POINTS, GRID_SPAN
+from higs_cli.synthesis.sweep import METRICS
 from higs_cli.errors import ArgumentError
 from higs_cli.plant import Implementation
 from higs_cli.sim.scenarios import Scenario
