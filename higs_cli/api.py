@@ -151,9 +151,9 @@ def design(plant: Any, options: Any = None, *, certify_result: Any = None,
         (``result.delivered``), the LMI margins and the sweep. For a plant that is not NI the K_h search
         runs inside the loop certificate's certified gain range (certified synthesis, docs/design.md).
     """
+    from higs_cli.sim.scenarios import Scenario
     from higs_cli.synthesis.core import design_controller
     from higs_cli.synthesis.options import DesignOptions
-    from higs_cli.sim.scenarios import Scenario
 
     opts = options if options is not None else DesignOptions()
     known = {f.name for f in fields(DesignOptions)}
@@ -282,8 +282,7 @@ def experiment_scenario(plant: Plant, controller: Controller, scenario: Any = No
     tuple of (Scenario, str)
         The scenario and a sentence naming the origin of its parameters.
     """
-    from higs_cli.sim.scenarios import make_scenario
-    from higs_cli.sim.scenarios import Scenario
+    from higs_cli.sim.scenarios import Scenario, make_scenario
 
     if isinstance(scenario, Scenario):
         if scenario_args:

@@ -258,10 +258,10 @@ def test_robustness_warning_factor():
 
 # ---------------------------------------------------------------- 3: the trade-off in the design table
 def test_design_rows_show_peak_and_dc_gain_rise(one_mode):
-    from higs_cli.synthesis.compare import compare_designs
     from higs_cli.io.files import load_controller, load_plant
     from higs_cli.lti import dc_gain
     from higs_cli.sim.scenarios import Scenario
+    from higs_cli.synthesis.compare import compare_designs
 
     plant, ctrl = load_plant(one_mode[0]), load_controller(one_mode[1])
     sc = Scenario(kind="pulse", duration_s=0.2, amplitude=0.1, frequency_hz=10.0)

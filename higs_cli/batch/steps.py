@@ -107,8 +107,8 @@ def step_design(plant: Plant, context: dict) -> dict:
     from higs_cli.synthesis import design_controller as design
 
     if plant.ss is not None and plant.expect.get("design") != "designed":
-        from higs_cli.synthesis.core import _dc_gain_or_refuse
         from higs_cli.errors import NegativeResult
+        from higs_cli.synthesis.core import _dc_gain_or_refuse
 
         try:  # the design theorem needs a finite G(0): a pole at s = 0 is outside it, like a non-NI plant
             _dc_gain_or_refuse(plant.ss, plant.name)

@@ -63,9 +63,9 @@ def design_on_fit(plant: Plant, options: Any, *, fit_options: dict[str, Any] | N
     NegativeResult
         The fitted model is not certified NI (then no guarantee can be stated).
     """
-    from higs_cli.synthesis import design_controller as design
     from higs_cli.fit import fit_frd
     from higs_cli.freq.loop import frequency_response
+    from higs_cli.synthesis import design_controller as design
 
     if plant.frd is None:
         raise InputError(plant.source_file or plant.name, "frd", "missing: designing on a fit needs measured data")

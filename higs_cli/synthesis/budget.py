@@ -112,10 +112,10 @@ def _probe_run(plant: Any, ctype: str, scenario: Any, implementation: Any):
     """``run(n)``: what the design allocates per sample, on ``n`` samples (open-loop metrics, one
     sweep run, then two simulations held together as in the comparison of the report)."""
     from higs_cli.controller import Controller
-    from higs_cli.synthesis.core import open_loop_metrics
-    from higs_cli.synthesis.resonance import first_resonance
     from higs_cli.sim import simulate
     from higs_cli.sim.batch import sweep
+    from higs_cli.synthesis.core import open_loop_metrics
+    from higs_cli.synthesis.resonance import first_resonance
 
     c = 2 if ctype == "cascade_higs" else int(np.size(first_resonance(plant.ss)))
     fs = float(implementation.sample_rate_hz)

@@ -13,16 +13,16 @@ from typing import Any, Callable
 import numpy as np
 
 from higs_cli.controller import Controller
-from higs_cli.synthesis.lmi import LmiResult, solve_gains
-from higs_cli.synthesis.options import DesignOptions
-from higs_cli.synthesis.resonance import default_grid, first_resonance
-from higs_cli.synthesis.loop_guarantee import LOOP_GUARANTEES
-from higs_cli.synthesis.result import Delivered, DesignResult, SweepOutcome
-from higs_cli.synthesis.small_gain import higs_gain_bound, small_gain_bands
-from higs_cli.synthesis.sweep import Progress, run_sweep
 from higs_cli.errors import ArgumentError, InputError, NegativeResult
 from higs_cli.lti import dc_gain
 from higs_cli.plant import Implementation, Plant
+from higs_cli.synthesis.lmi import LmiResult, solve_gains
+from higs_cli.synthesis.loop_guarantee import LOOP_GUARANTEES
+from higs_cli.synthesis.options import DesignOptions
+from higs_cli.synthesis.resonance import default_grid, first_resonance
+from higs_cli.synthesis.result import Delivered, DesignResult, SweepOutcome
+from higs_cli.synthesis.small_gain import higs_gain_bound, small_gain_bands
+from higs_cli.synthesis.sweep import Progress, run_sweep
 from higs_cli.verdicts import NI_VERDICTS, NO_NI_PLANT, Guarantee, Verdict
 
 # Without a sample rate in the plant file the sweep still needs one (a stand-in for continuous
@@ -458,8 +458,8 @@ def deliver(plant: Plant, ctrl: Controller, scenario: Any, lmi: LmiResult, optio
         return Delivered(kind="frequency_domain", engine=engine, sample_rate_hz=fs, sample_rate_source=rate_source,
                          delay_samples=imp.delay, outputs=rows, lmi_margin=lmi.margin,
                          dc_gain_increase=lmi.dc_gain_increase, run=fr)
-    from higs_cli.synthesis.sweep import score_runs
     from higs_cli.sim import simulate
+    from higs_cli.synthesis.sweep import score_runs
 
     run = simulate(plant, ctrl, scenario)
     dc = run.dc_gain_change

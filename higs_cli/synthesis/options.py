@@ -6,12 +6,12 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-from higs_cli.synthesis.lmi import OBJECTIVES
-from higs_cli.synthesis.resonance import GRID_POINTS, GRID_SPAN
-from higs_cli.synthesis.sweep import METRICS
 from higs_cli.errors import ArgumentError
 from higs_cli.plant import Implementation
 from higs_cli.sim.scenarios import Scenario
+from higs_cli.synthesis.lmi import OBJECTIVES
+from higs_cli.synthesis.resonance import GRID_POINTS, GRID_SPAN
+from higs_cli.synthesis.sweep import METRICS
 
 # Gain scalings swept jointly with omega_h when K_h is not fixed (fractions of the LMI optimum).
 DEFAULT_FRACTIONS = (0.4, 0.6, 0.8, 1.0)

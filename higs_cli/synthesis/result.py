@@ -10,12 +10,12 @@ from typing import Any
 import numpy as np
 
 from higs_cli.controller import Controller
+from higs_cli.display import Display
 from higs_cli.synthesis.lmi import LmiResult
 from higs_cli.synthesis.loop_guarantee import LOOP_GUARANTEES as _LOOP
 from higs_cli.synthesis.loop_guarantee import LoopCheck
 from higs_cli.synthesis.small_gain import NOTE as SMALL_GAIN_NOTE
 from higs_cli.synthesis.small_gain import SmallGainBand
-from higs_cli.display import Display
 from higs_cli.verdicts import KIND_RANK, MODEL_RANK, Guarantee, GuaranteeKind, GuaranteeModel, join_guarantees
 
 GUARANTEES = {

@@ -49,10 +49,10 @@ def kernels_cached(ss: Any, ctrl_type: str, implementation: Any) -> bool:
     worst case is a helper not started, never a wrong result.
     """
     try:
-        from higs_cli.synthesis.sweep import CHUNK
         from higs_cli.sim import codegen_kernels as cg
         from higs_cli.sim import kernels_batch as kb
         from higs_cli.sim.discrete import CTYPE
+        from higs_cli.synthesis.sweep import CHUNK
 
         n, m, p = ss.n_states, ss.n_inputs, ss.n_outputs
         if n > cg.MAX_STATES:

@@ -27,9 +27,9 @@ def main_job(tmp_path_factory):
 
 
 def test_main_job_outputs(main_job, mems_plant):
-    from higs_cli.synthesis.lmi import gain_report
     from higs_cli.io.files import load_controller
     from higs_cli.lti import dc_gain
+    from higs_cli.synthesis.lmi import gain_report
 
     d, res = main_job
     assert res.exit_code == 0, res.output

@@ -7,14 +7,14 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from higs_cli.synthesis import DesignOptions, controller_yaml
-from higs_cli.synthesis import design_controller as design
-from higs_cli.synthesis.lmi import gain_report
 from higs_cli.errors import InputError, NegativeResult
 from higs_cli.lti import dc_gain
 from higs_cli.lti.models import modal_plant
 from higs_cli.plant import Implementation, Plant
 from higs_cli.sim.scenarios import Scenario
+from higs_cli.synthesis import DesignOptions, controller_yaml
+from higs_cli.synthesis import design_controller as design
+from higs_cli.synthesis.lmi import gain_report
 from tests.conftest import PLANTS
 
 

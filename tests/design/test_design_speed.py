@@ -76,8 +76,8 @@ def test_robustness_in_one_call_equals_separate_calls(ctype, c):
 def test_spec_keeps_the_plant_bits(mems_plant):
     import json
 
-    from higs_cli.synthesis import warmup
     from higs_cli.plant import Implementation
+    from higs_cli.synthesis import warmup
 
     data = json.loads(json.dumps(warmup.spec(mems_plant.ss, "multi_higs", Implementation(sample_rate_hz=8e4), True)))
     for k in "ABCD":

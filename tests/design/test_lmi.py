@@ -9,9 +9,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from higs_cli.synthesis.lmi import gain_report, solve_gains
 from higs_cli.errors import NegativeResult
 from higs_cli.lti import dc_gain
+from higs_cli.synthesis.lmi import gain_report, solve_gains
 
 
 def lam_max_sym(G0):

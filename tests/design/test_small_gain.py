@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
+from higs_cli.lti import freqresp
+from higs_cli.plant import FrequencyData, Plant, StateSpace
 from higs_cli.synthesis import DesignOptions
 from higs_cli.synthesis import design_controller as design
 from higs_cli.synthesis.small_gain import NOTE, higs_gain_bound, small_gain_bands, sup_sigma_frd, sup_sigma_model
-from higs_cli.lti import freqresp
-from higs_cli.plant import FrequencyData, Plant, StateSpace
 from tests.conftest import PLANTS
 
 SPILLOVER_FILE = PLANTS / "spillover_hf.yaml"

@@ -103,12 +103,12 @@ def test_mix_metric_normalizes_by_open_loop():
 def test_real_kernel_sweep_matches_brute_force():
     """SISO modal plant (zeta 0.3): the coarse + refined sweep reaches the brute-force minimum
     settling time over a 400-point grid of the same batch kernel (within one sample)."""
-    from higs_cli.synthesis.lmi import solve_gains
     from higs_cli.lti import dc_gain
     from higs_cli.lti.models import modal_plant
     from higs_cli.plant import Implementation
     from higs_cli.sim.batch import sweep
     from higs_cli.sim.scenarios import Scenario
+    from higs_cli.synthesis.lmi import solve_gains
 
     ss = modal_plant([2 * np.pi * 500], [0.3], np.array([[1.0]]))
     ss = type(ss)(ss.A, ss.B * 1e7, ss.C, ss.D)

@@ -15,9 +15,9 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from higs_cli.data import configs_dir, plants_dir
-from higs_cli.synthesis import budget as design_budget
 from higs_cli.errors import ArgumentError
 from higs_cli.io import budget
+from higs_cli.synthesis import budget as design_budget
 from tests.conftest import MEMS_FILE  # noqa: E402  (the installed package's bundled plant)
 
 CTRL = configs_dir() / "mems_2dof_paper.yaml"
@@ -151,9 +151,9 @@ def test_floor3_never_rounds_up(x):
 
 def test_runs_bound_holds_for_a_real_sweep():
     """Second method: the runs a real design made never exceed the bound counted beforehand."""
+    from higs_cli.io.files import load_plant
     from higs_cli.synthesis import design_controller as design
     from higs_cli.synthesis.options import DesignOptions
-    from higs_cli.io.files import load_plant
 
     plant = load_plant(plants_dir() / "undamped_oscillator.yaml")
     opts = DesignOptions(grid_points=4, refine_rounds=1)

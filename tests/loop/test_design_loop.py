@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from higs_cli.synthesis import DesignOptions
-from higs_cli.synthesis import design_controller as design
 from higs_cli.io.files import load_plant
 from higs_cli.loop import certify_loop
+from higs_cli.synthesis import DesignOptions
+from higs_cli.synthesis import design_controller as design
 
 
 def test_spillover_designed_without_force_is_certified():

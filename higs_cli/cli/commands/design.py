@@ -113,10 +113,10 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         import math
 
-        from higs_cli.synthesis import DesignOptions
         from higs_cli.errors import InputError
         from higs_cli.io.files import load_controller, load_plant
         from higs_cli.sim.scenarios import Scenario
+        from higs_cli.synthesis import DesignOptions
 
         output_mode(json_path, False)
         from higs_cli.io.safe_paths import check_outputs
@@ -174,8 +174,8 @@ def register(app: typer.Typer) -> None:
             comparison = compare_designs(plant, result.controller, d.scenario, ref if plant.ss is not None else None,
                                          reference_name=(ref.name or compare.stem) if ref is not None else "",
                                          designed=d.run)
-        from higs_cli.synthesis import controller_yaml
         from higs_cli.io.atomic import write_text
+        from higs_cli.synthesis import controller_yaml
 
         if out is not None:
             from higs_cli import __version__
