@@ -87,6 +87,14 @@ def largest_scale(test: Callable[[float], bool], cap: float, rel: float) -> floa
     return lo
 
 
+def end_points(c: float, rel: float, count: int = 5) -> list[float]:
+    """Scales at which the gain range's full certificate is tried, from the bisection's end point c down.
+
+    The bisection decides with the frequency test; close to its end the SPR margin is small and the
+    Lyapunov step may fail there, so the full certificate is tried at c (1 - rel 4^i)."""
+    return [c * (1 - rel * 4.0 ** i) for i in range(count) if rel * 4.0 ** i < 1]
+
+
 def certify_loop(plant: Plant, controller: Controller, *, engine: str | None = None,
                  implementation: Implementation | None = None, gain_range: bool = True) -> LoopCertificate:
     """Certify the closed loop of ``plant`` with the HIGS ``controller`` (every omega_h at once).

@@ -106,23 +106,30 @@ class DiscreteLyapunov:
     check: LMICheck
 
 
-def matrices(sl: SampledLoop, k_h, P, a, b, c, a_pos):
-    """(decrease matrix, positivity matrix, their term sizes) rebuilt from the variables."""
+def forms(sl: SampledLoop, k_h, P, a, b, c, a_pos) -> tuple[np.ndarray, np.ndarray]:
+    """(decrease matrix, positivity matrix) from the variables (float, or object arrays of mpmath numbers)."""
     _X, _h, _h1, _x1, F, E = sl.rows()
     S0, S1, D = constraint_forms(sl, k_h)
     Md = F.T @ P @ F - E.T @ P @ E
-    terms = [F.T @ P @ F, E.T @ P @ E]
     for i in range(sl.m):
-        for mult, Q in ((a[i], S0[i]), (b[i], S1[i]), (c[i], D[i])):
-            Md = Md + mult * Q
-            terms.append(mult * Q)
+        Md = Md + a[i] * S0[i] + b[i] * S1[i] + c[i] * D[i]
     nz = sl.nz
     Mp = P.copy()
     for i in range(sl.m):
         Mp = Mp - a_pos[i] * S0[i][:nz, :nz]
+    return 0.5 * (Md + Md.T), 0.5 * (Mp + Mp.T)
+
+
+def matrices(sl: SampledLoop, k_h, P, a, b, c, a_pos):
+    """(decrease matrix, positivity matrix, their term sizes) rebuilt from the variables."""
+    _X, _h, _h1, _x1, F, E = sl.rows()
+    S0, S1, D = constraint_forms(sl, k_h)
+    Md, Mp = forms(sl, k_h, P, a, b, c, a_pos)
+    terms = [F.T @ P @ F, E.T @ P @ E] + [mult * Q for i in range(sl.m)
+                                           for mult, Q in ((a[i], S0[i]), (b[i], S1[i]), (c[i], D[i]))]
     sd = float(sum(np.linalg.norm(t) for t in terms))
     sp = float(np.linalg.norm(P) + sum(a_pos[i] * np.linalg.norm(S0[i]) for i in range(sl.m)))
-    return 0.5 * (Md + Md.T), 0.5 * (Mp + Mp.T), sd, sp
+    return Md, Mp, sd, sp
 
 
 def solve(sl: SampledLoop, k_h: np.ndarray) -> DiscreteLyapunov:

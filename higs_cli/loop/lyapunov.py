@@ -34,18 +34,28 @@ def sym_basis(n: int) -> np.ndarray:
     return out
 
 
-def lmi_matrices(A, B, C, k_h, tau, nu, P, tau_p) -> tuple[np.ndarray, np.ndarray, float, float]:
-    """(M_dec, M_pos, size of M_dec's terms, size of M_pos's terms) for the given data and variables."""
+def lmi_forms(A, B, C, k_h, tau, nu, P, tau_p) -> tuple[np.ndarray, np.ndarray]:
+    """(M_dec, M_pos) for the given data and variables (float arrays, or object arrays of mpmath numbers)."""
     T, N, K, Tp = np.diag(tau), np.diag(nu), np.diag(k_h), np.diag(tau_p)
     S = 0.5 * (C.T @ K @ T - A.T @ C.T @ N)
     R = T + 0.5 * (N @ C @ B + B.T @ C.T @ N)
     PA = P @ A
     Md = np.block([[PA + PA.T, P @ B + S], [(P @ B + S).T, -R]])
     X = -0.5 * C.T @ (N + K @ Tp)
-    Mp = np.block([[P, X], [X.T, 0.5 * N @ np.diag(1.0 / k_h) + Tp]])
+    Mp = np.block([[P, X], [X.T, 0.5 * N @ np.diag(1 / k_h) + Tp]])
+    return 0.5 * (Md + Md.T), 0.5 * (Mp + Mp.T)
+
+
+def lmi_matrices(A, B, C, k_h, tau, nu, P, tau_p) -> tuple[np.ndarray, np.ndarray, float, float]:
+    """(M_dec, M_pos, size of M_dec's terms, size of M_pos's terms) for the given data and variables."""
+    Md, Mp = lmi_forms(A, B, C, k_h, tau, nu, P, tau_p)
+    T, N, K = np.diag(tau), np.diag(nu), np.diag(k_h)
+    S = 0.5 * (C.T @ K @ T - A.T @ C.T @ N)
+    R = T + 0.5 * (N @ C @ B + B.T @ C.T @ N)
+    X = -0.5 * C.T @ (N + K @ np.diag(tau_p))
     sd = 2 * np.linalg.norm(P) * (np.linalg.norm(A) + np.linalg.norm(B)) + 2 * np.linalg.norm(S) + np.linalg.norm(R)
     sp = np.linalg.norm(P) + 2 * np.linalg.norm(X) + np.linalg.norm(np.diag(Mp)[-len(tau):])
-    return 0.5 * (Md + Md.T), 0.5 * (Mp + Mp.T), float(sd), float(sp)
+    return Md, Mp, float(sd), float(sp)
 
 
 @dataclass(frozen=True)
@@ -119,31 +129,18 @@ def _riccati_pair(A, B, C, k_h, tau, nu) -> tuple[np.ndarray, np.ndarray, float]
     return None
 
 
-def riccati_congruence(A, B, C, k_h, tau, nu) -> np.ndarray | None:
-    """L with P0 = L L^T, P0 a solution of the decrease LMI from the Riccati equation (KYP), or None.
-
-    The LMI's solutions can be ~1e6 x the multipliers (slow, lightly damped modes far below w0);
-    solved in the coordinates x = L^-T x~, where P0 becomes I, the conic problem is well scaled."""
-    pair = _riccati_pair(A, B, C, k_h, tau, nu)
-    if pair is None:
-        return None
+def _cholesky(P: np.ndarray) -> np.ndarray | None:
     try:
-        return np.linalg.cholesky(0.5 * (pair[0] + pair[1]))
+        return np.linalg.cholesky(0.5 * (P + P.T))
     except np.linalg.LinAlgError:
         return None
 
 
-def _segment(data: LoopData, k_h, tau, nu_hat):
-    """P = P_max of the Riccati pair (the largest solution: best for positivity; it satisfies the
-    decrease LMI with the margin of the shifted equation) and tau' maximizing lambda_min(M_pos),
-    by a derivative-free search over log tau' (m unknowns; the result is checked afterwards like
-    any other). None when the Riccati pair does not exist."""
+def _tau_p_for(data: LoopData, k_h, nu_hat, P: np.ndarray, label: str):
+    """tau' maximizing lambda_min(M_pos) for a fixed P, by a derivative-free search over log tau'
+    (m unknowns; the result is checked afterwards like any other)."""
     from scipy.optimize import minimize
 
-    pair = _riccati_pair(data.A, data.B, data.C, k_h, tau, nu_hat)
-    if pair is None:
-        return None
-    P = pair[1]
     m = data.m
     C, N, K = data.C, np.diag(nu_hat), np.diag(k_h)
 
@@ -163,19 +160,14 @@ def _segment(data: LoopData, k_h, tau, nu_hat):
     t0 = float(np.linalg.eigvalsh(mpos(np.zeros(m)))[0])
     if t0 > -best.fun * sc:
         tp = np.zeros(m)
-    return P, tp, float(np.linalg.eigvalsh(mpos(tp))[0]), "riccati P_max, tau' by Nelder-Mead"
+    return P, tp, float(np.linalg.eigvalsh(mpos(tp))[0]), f"riccati {label}, tau' by Nelder-Mead"
 
 
-def solve(data: LoopData, k_h: np.ndarray, tau: np.ndarray, nu_hat: np.ndarray) -> ContinuousLyapunov:
-    """Maximize t with -M_dec >= t I and M_pos >= t I over (P, tau'), then check both independently."""
+def _sdp(data: LoopData, k_h, tau, nu_hat, L: np.ndarray | None) -> ContinuousLyapunov:
+    """Maximize t with -M_dec >= t I and M_pos >= t I over (P, tau') in the coordinates x = L^-T x~."""
     n, m = data.n, data.m
-    if n > FULL_SDP_MAX_STATES:
-        seg = _segment(data, k_h, tau, nu_hat)
-        if seg is not None:
-            return _finish(data, k_h, tau, nu_hat, seg[0], seg[1], seg[2], seg[3])
     A, B, C = data.A, data.B, data.C
-    L = riccati_congruence(A, B, C, k_h, tau, nu_hat)
-    if L is not None:  # x = L^-T x~
+    if L is not None:
         LiT = np.linalg.inv(L).T
         A, B, C = L.T @ A @ LiT, L.T @ B, C @ LiT
     T, N, K = np.diag(tau), np.diag(nu_hat), np.diag(k_h)
@@ -207,14 +199,93 @@ def solve(data: LoopData, k_h: np.ndarray, tau: np.ndarray, nu_hat: np.ndarray) 
         P_hat = L @ P_hat @ L.T
         P_hat = 0.5 * (P_hat + P_hat.T)
     tau_p = np.clip(sol.v[nb:], 0.0, None)
-    out = _finish(data, k_h, tau, nu_hat, P_hat, tau_p, sol.t, sol.status)
-    if not out.scaled.passed:  # the full SDP did not clear its checks: try the Riccati segment
-        seg = _segment(data, k_h, tau, nu_hat)
-        if seg is not None:
-            alt = _finish(data, k_h, tau, nu_hat, seg[0], seg[1], seg[2], seg[3])
-            if alt.scaled.passed:
-                return alt
-    return out
+    return _finish(data, k_h, tau, nu_hat, P_hat, tau_p, sol.t, sol.status)
+
+
+def _split(W: np.ndarray, rel: float) -> tuple[np.ndarray, np.ndarray]:
+    """Orthonormal bases (kept, dropped) of the eigenvectors of a Gramian above / below rel * max."""
+    lam, V = np.linalg.eigh(0.5 * (W + W.T))
+    keep = lam > rel * max(float(lam[-1]), 1e-300)
+    return V[:, keep], V[:, ~keep]
+
+
+def _kalman_candidates(data: LoopData, k_h, tau, nu_hat, rel: float = 1e-9):
+    """P for a non-minimal or nearly non-minimal plant, built from its minimal part.
+
+    Orthonormal bases from the Gramians split x into (x_co, x_cu, x_u): controllable and observable,
+    controllable and (numerically) unobservable, (numerically) uncontrollable. In those coordinates
+    A = [[A_co, ~0, *], [*, A_cu, *], [~0, ~0, A_u]], and with P_co from the Riccati equation of the
+    minimal part, X_cu, X_u Lyapunov matrices of A_cu, A_u (X A + A'X = -I), the candidate
+    P = blkdiag(P_co, delta X_cu, lam X_u) satisfies the decrease LMI for delta small and lam large
+    (Schur complements: the x_cu couplings scale with delta, the x_u ones do not grow with lam).
+    Yields (P, label) for a few (delta, lam); each is then checked like any other candidate."""
+    from scipy.linalg import solve_continuous_lyapunov
+
+    A, B, C = data.A, data.B, data.C
+    Wc = solve_continuous_lyapunov(A, -B @ B.T)
+    Vc, Vu = _split(Wc, rel)
+    if Vc.shape[1] == 0:
+        return
+    Ac, Cc = Vc.T @ A @ Vc, C @ Vc
+    Wo = solve_continuous_lyapunov(Ac.T, -Cc.T @ Cc)
+    Wco, Wcu = _split(Wo, rel)
+    if Vu.shape[1] == 0 and Wcu.shape[1] == 0:
+        return  # minimal at this tolerance: nothing to reduce
+    Q = np.hstack([Vc @ Wco, Vc @ Wcu, Vu])  # orthonormal
+    n1, n2 = Wco.shape[1], Wcu.shape[1]
+    Aq, Bq, Cq = Q.T @ A @ Q, Q.T @ B, C @ Q
+    pair = _riccati_pair(Aq[:n1, :n1], Bq[:n1], Cq[:, :n1], k_h, tau, nu_hat)
+    if pair is None:
+        return
+    P1 = 0.5 * (pair[0] + pair[1])
+    size = max(float(np.linalg.norm(P1)), 1e-300)
+    X2 = solve_continuous_lyapunov(Aq[n1:n1 + n2, n1:n1 + n2].T, -np.eye(n2)) if n2 else np.zeros((0, 0))
+    X3 = solve_continuous_lyapunov(Aq[n1 + n2:, n1 + n2:].T, -np.eye(Aq.shape[0] - n1 - n2)) \
+        if Aq.shape[0] > n1 + n2 else np.zeros((0, 0))
+    fs = 10.0 ** -np.arange(2, 13, 2)
+    for fd, fl in sorted(((a, b) for a in (fs if n2 else fs[:1]) for b in (fs if X3.size else fs[:1])),
+                         key=lambda p: -p[0] * p[1]):  # the least spread P first
+        Pq = np.zeros_like(Aq)
+        Pq[:n1, :n1] = P1
+        if n2:
+            Pq[n1:n1 + n2, n1:n1 + n2] = fd * size * X2 / max(np.linalg.norm(X2), 1e-300)
+        if X3.size:
+            Pq[n1 + n2:, n1 + n2:] = size * X3 / (fl * max(np.linalg.norm(X3), 1e-300))
+        P = Q @ Pq @ Q.T
+        yield 0.5 * (P + P.T), f"minimal part (co {n1}, unobservable {n2}, uncontrollable {Aq.shape[0] - n1 - n2})"
+
+
+def solve(data: LoopData, k_h: np.ndarray, tau: np.ndarray, nu_hat: np.ndarray) -> ContinuousLyapunov:
+    """P and tau' for fixed multipliers, each candidate checked independently; the first that passes.
+
+    Candidates, in order: the full SDP (up to FULL_SDP_MAX_STATES states) in the coordinates where
+    the Riccati midpoint, then the smallest Riccati solution P_min, is the identity, then in the
+    scaled modal coordinates; then P = P_max and P = P_min themselves with tau' searched. P_min (the
+    stabilizing solution) exists whenever A is Hurwitz and Z is SPR; P_max needs (-A, B)
+    stabilizable, so for non-minimal or nearly non-minimal plants (an uncontrollable mode, two
+    modes 1e-10 apart) it is huge or absent and only the P_min candidates succeed. Last, P built
+    from the plant's minimal part (:func:`_kalman_candidates`)."""
+    pair = _riccati_pair(data.A, data.B, data.C, k_h, tau, nu_hat)
+    tried: list[ContinuousLyapunov] = []
+    if data.n <= FULL_SDP_MAX_STATES or pair is None:
+        congruences = [] if pair is None else [_cholesky(0.5 * (pair[0] + pair[1])), _cholesky(pair[0])]
+        for L in [c for c in congruences if c is not None] + [None]:
+            out = _sdp(data, k_h, tau, nu_hat, L)
+            if out.scaled.passed:
+                return out
+            tried.append(out)
+    if pair is not None:
+        for P, label in ((pair[1], "P_max"), (pair[0], "P_min")):
+            seg = _tau_p_for(data, k_h, nu_hat, P, label)
+            out = _finish(data, k_h, tau, nu_hat, *seg)
+            if out.scaled.passed:
+                return out
+            tried.append(out)
+    for P, label in _kalman_candidates(data, k_h, tau, nu_hat):
+        out = _finish(data, k_h, tau, nu_hat, *_tau_p_for(data, k_h, nu_hat, P, label))
+        if out.scaled.passed:
+            return out
+    return tried[0]
 
 
 def _finish(data: LoopData, k_h, tau, nu_hat, P_hat, tau_p, t, status) -> ContinuousLyapunov:

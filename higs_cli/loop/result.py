@@ -9,7 +9,7 @@ import numpy as np
 
 from higs_cli.ni.result import Check
 
-LOOP_VERDICTS = ("certified", "certified_on_measured_band", "not_certified")
+LOOP_VERDICTS = ("certified", "certified_on_measured_band", "undecided", "not_certified")
 THEOREM = {
     "continuous": ("loop certificate (continuous HIGS loop): W(x, u) = x'Px - u'NCx + u'NK^-1u/2 decreases "
                    "along every solution on the sector set (sector and NNI dissipation S-procedure, "
@@ -67,6 +67,8 @@ class LoopCertificate:
     saturation: str = ""
     notes: tuple[str, ...] = ()
     storage: Any = None  # the certificate's W, see higs_cli.loop.storage (not serialized)
+    plant_check: Any = None  # higs_cli.loop.recheck.PlantCheck of the published certificate (None: none)
+    gain_scales_checked: tuple[float, ...] = ()  # every scale whose full certificate was built and re-checked
 
     @property
     def certified(self) -> bool:
@@ -84,6 +86,7 @@ class LoopCertificate:
             "checks": [c.to_dict() for c in self.checks],
             "P_min_eig": self.P_min_eig,
             "decrease_max_eig": self.decrease_max_eig,
+            "plant_coordinates": None if self.plant_check is None else self.plant_check.to_dict(),
         }
 
     def evidence(self) -> dict[str, Any]:
@@ -95,4 +98,5 @@ class LoopCertificate:
             "bands": [b.to_dict() for b in self.bands], "multipliers_all": self.multipliers_all,
             "sample_rate_hz": self.sample_rate_hz, "delay_samples": self.delay_samples,
             "saturation": self.saturation, "notes": list(self.notes),
+            "gain_scales_checked": list(self.gain_scales_checked),
         }

@@ -91,6 +91,12 @@ def _markdown(res: LoopCertificate, images: list[Path]) -> str:
         lines += [f"SPR margin min lambda_min He Z = {res.spr_margin:.6g} at {res.spr_margin_at_rad_s} rad/s", ""]
     if res.certified_gain_scale is not None:
         lines += [f"Certified gain range: c K_h for 0 < c <= {res.certified_gain_scale:.6g}", ""]
+    if res.plant_check is not None:
+        pc = res.plant_check
+        lines += [f"Re-check in the plant's coordinates (diagonally scaled, {pc.precision}): decrease LMI max eig "
+                  f"{pc.decrease_max_eig:.3g}, positivity LMI min eig {pc.positivity_min_eig:.3g} "
+                  f"({'pass' if pc.passed else 'FAIL'})", ""]
+    lines += [f"Note: {n}" for n in res.notes] + ([""] if res.notes else [])
     if res.saturation:
         lines += [f"Saturation: {res.saturation}", ""]
     lines += ["| check | result | value | detail |", "|---|---|---|---|"]

@@ -230,3 +230,135 @@ def discrete_step_matrices(Ad, Bd, C, k, d=0):
     M3 = [sym(Ep[i] - Ev[0][i], Fe1[i] - (Ep[i] + Ev[0][i]) / (2 * k[i])) for i in range(m)]
     R1 = [Mi[:nz, :nz] for Mi in M1]  # M1 does not involve v_{k+1}
     return {"Psi": Psi, "Phi": Phi, "M1": M1, "M2": M2, "M3": M3, "R1": R1}
+
+
+# --- 40-digit definiteness of a published certificate (independent of higs_cli.loop.recheck) -----
+
+def _mpm(a):
+    import mpmath as mp
+
+    a = np.atleast_2d(np.asarray(a, float))
+    return mp.matrix([[mp.mpf(float(v)) for v in row] for row in a])
+
+
+def _pos_def(M) -> bool:
+    """Cholesky in the working precision succeeds: M is positive definite (up to ~1e-40 relative)."""
+    import mpmath as mp
+
+    try:
+        mp.cholesky(M)
+    except (ValueError, ZeroDivisionError):
+        return False
+    return True
+
+
+def continuous_lmis_definite(A, B, C, k, tau, nu, tau_p, P, dps=40):
+    """(decrease LMI < 0, positivity LMI > 0) for the continuous certificate, written from the
+    formulas of docs/loop_certificate_proof.md section 1.3, in ``dps`` digits (mpmath Cholesky)."""
+    import mpmath as mp
+
+    with mp.workdps(dps):
+        A, B, C, P = _mpm(A), _mpm(B), _mpm(C), _mpm(P)
+        n, m = A.rows, B.cols
+        T, N, K, Tp = (mp.diag([mp.mpf(float(v)) for v in x]) for x in (tau, nu, k, tau_p))
+        Ki = mp.diag([1 / mp.mpf(float(v)) for v in k])
+        top_right = P * B - A.T * C.T * N / 2 + C.T * K * T / 2
+        bottom = -(N * C * B + B.T * C.T * N) / 2 - T
+        Md = mp.zeros(n + m, n + m)
+        Mp = mp.zeros(n + m, n + m)
+        X = -C.T * N / 2 - C.T * K * Tp / 2
+        PA = P * A + A.T * P
+        Y = N * Ki / 2 + Tp
+        for i in range(n):
+            for j in range(n):
+                Md[i, j], Mp[i, j] = PA[i, j], P[i, j]
+            for j in range(m):
+                Md[i, n + j] = Md[n + j, i] = top_right[i, j]
+                Mp[i, n + j] = Mp[n + j, i] = X[i, j]
+        for i in range(m):
+            for j in range(m):
+                Md[n + i, n + j] = (bottom[i, j] + bottom[j, i]) / 2
+                Mp[n + i, n + j] = Y[i, j]
+        return _pos_def(-Md), _pos_def(Mp)
+
+
+def _expm_taylor(M, terms=60, squarings=12):
+    """exp(M) by scaling, a Taylor series and squaring (mpmath matrices)."""
+    import mpmath as mp
+
+    S = M / mp.mpf(2) ** squarings
+    E = mp.eye(M.rows)
+    term = mp.eye(M.rows)
+    for j in range(1, terms):
+        term = term * S / j
+        E = E + term
+    for _ in range(squarings):
+        E = E * E
+    return E
+
+
+def discrete_lmis_definite(A, B, C, k, sample_rate_hz, d, a, b, mu, a_pos, P, dps=40):
+    """(decrease LMI < 0, positivity LMI > 0) for the sampled certificate in z = (x_k, v_k, ..., v_k-d),
+    from the formulas of docs/loop_certificate_proof.md section 2.2 with the exact ZOH in ``dps`` digits."""
+    import mpmath as mp
+
+    with mp.workdps(dps):
+        A, B, C = np.asarray(A, float), np.asarray(B, float), np.asarray(C, float)
+        n, m = B.shape
+        aug = np.zeros((n + m, n + m))
+        aug[:n, :n], aug[:n, n:] = A, B
+        E = _expm_taylor(_mpm(aug) / mp.mpf(float(sample_rate_hz)))
+        nz = n + m * (d + 1)
+        nxi = nz + m
+
+        def row(idx):  # the xi-row selecting one coordinate
+            r = [mp.mpf(0)] * nxi
+            r[idx] = mp.mpf(1)
+            return r
+
+        x1 = [[sum((E[i, j] * (1 if jj == j else 0) for j in range(n)), mp.mpf(0)) for jj in range(nxi)] for i in range(n)]
+        for i in range(n):  # x_{k+1} = Ad x_k + Bd v_{k-d}
+            for c in range(m):
+                x1[i][n + d * m + c] += E[i, n + c]
+        Phi = x1 + [row(nz + c) for c in range(m)] + [row(n + j * m + c) for j in range(d) for c in range(m)]
+        Psi = [row(i) for i in range(nz)]
+        Phi, Psi = mp.matrix(Phi), mp.matrix(Psi)
+
+        def lin(coeffs):  # a row from {index: coefficient}
+            r = [mp.mpf(0)] * nxi
+            for i, v in coeffs.items():
+                r[i] += v
+            return mp.matrix([r])
+
+        def sym(r1, r2):
+            M = r1.T * r2
+            return (M + M.T) / 2
+
+        Pm = _mpm(P)
+        Md = Phi.T * Pm * Phi - Psi.T * Pm * Psi
+        Mp = Pm.copy()
+        Cm = _mpm(C)
+        for c in range(m):
+            kk = mp.mpf(float(k[c]))
+            e0 = lin({j: Cm[c, j] for j in range(n)})
+            e1 = Cm[c, :] * mp.matrix(x1)
+            e1 = mp.matrix([[e1[0, j] for j in range(nxi)]])
+            v0, v1 = lin({n + c: mp.mpf(1)}), lin({nz + c: mp.mpf(1)})
+            S0 = sym(v0, kk * e0 - v0)
+            S1 = sym(v1, kk * e1 - v1)
+            D = sym(v1 - v0, e1 - (v1 + v0) / (2 * kk))
+            Md += mp.mpf(float(a[c])) * S0 + mp.mpf(float(b[c])) * S1 + mp.mpf(float(mu[c])) * D
+            for i in range(nz):
+                for j in range(nz):
+                    Mp[i, j] -= mp.mpf(float(a_pos[c])) * S0[i, j]
+        return _pos_def(-Md), _pos_def(Mp)
+
+
+def certificate_definite(cert, ss):
+    """(decrease < 0, positivity > 0) of a published LoopCertificate (plant coordinates, 40 digits)."""
+    ma = cert.multipliers_all
+    if cert.engine == "continuous":
+        return continuous_lmis_definite(ss.A, ss.B, ss.C, cert.k_h, ma["tau"], ma["nu_s"], ma["tau_positivity"], cert.P)
+    return discrete_lmis_definite(ss.A, ss.B, ss.C, cert.k_h, cert.sample_rate_hz, cert.delay_samples,
+                                  ma["tau_sector_k"], ma["tau_sector_k1"], ma["nu_dissipation"], ma["tau_positivity"],
+                                  cert.P)

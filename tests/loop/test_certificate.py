@@ -21,7 +21,7 @@ from higs_cli.loop.multipliers import _search_mimo
 from higs_cli.loop.problem import loop_data
 from higs_cli.loop.spr import decide
 from higs_cli.plant import FrequencyData, Plant, StateSpace
-from tests.loop.oracle import he_z_min_eig
+from tests.loop.oracle import certificate_definite, he_z_min_eig
 
 
 def _siso(num_velocity: bool = False, sign: float = 1.0) -> StateSpace:
@@ -40,6 +40,14 @@ def _ctrl(k) -> Controller:
     return Controller("higs" if len(k) == 1 else "multi_higs", k, tuple(1.0 for _ in k))
 
 
+def _rechecked(res, ss) -> bool:
+    """The published certificate passed its plant-coordinates re-check (JSON margin present, negative
+    decrease, positive positivity) and the independent 40-digit Cholesky of both LMIs."""
+    pc = res.to_dict()["plant_coordinates"]
+    return (pc is not None and pc["passed"] and pc["decrease_max_eig"] < 0 < pc["positivity_min_eig"]
+            and certificate_definite(res, ss) == (True, True))
+
+
 def _dense(A):
     """A dense log grid over the plant's span, independent of the package's grids."""
     mags = np.abs(np.linalg.eigvals(A))
@@ -52,6 +60,7 @@ def test_position_output_certified_below_one(k, ok):
     assert (res.verdict == "certified") is ok
     if ok:  # the returned multipliers pass an independent dense sweep, both ends included
         ss = _siso()
+        assert _rechecked(res, ss)
         lam = he_z_min_eig(ss.A, ss.B, ss.C, [k], res.tau, res.nu, np.append(_dense(ss.A), [0.0, np.inf]))
         assert lam.min() > 0
 
@@ -96,6 +105,7 @@ def test_mems_paper_controller_certified_continuous(mems_plant, paper_controller
     assert res.verdict == "certified"
     assert all(c.passed for c in res.checks)
     assert res.decrease_max_eig < 0 < res.P_min_eig
+    assert _rechecked(res, mems_plant.ss)
     ss = mems_plant.ss  # independent dense sweep of He Z with the reported multipliers
     w = np.append(_dense(ss.A), [0.0, np.inf])
     assert he_z_min_eig(ss.A, ss.B, ss.C, paper_controller.k_h, res.tau, res.nu, w).min() > 0
@@ -112,6 +122,7 @@ def test_mems_paper_controller_certified_sampled(mems_plant, paper_controller, d
     assert res.verdict == "certified", res.reason
     assert res.delay_samples == delay and res.sample_rate_hz == 80000
     assert res.decrease_max_eig < 0 < res.P_min_eig
+    assert _rechecked(res, mems_plant.ss)
 
 
 @pytest.mark.parametrize("engine", ["continuous", "discrete"])
@@ -142,7 +153,8 @@ def test_certified_gain_range_confirmed_by_dense_sweep(name):
     assert c is not None and c > 0
     # at the certified end of the range the certificate holds, and its multipliers survive a dense sweep
     end = certify_loop(p, _ctrl(c * k), engine="continuous", gain_range=False)
-    assert end.verdict == "certified"
+    assert end.verdict == "certified" and _rechecked(end, ss)
+    assert res.verdict != "certified" or _rechecked(res, ss)
     lam = he_z_min_eig(ss.A, ss.B, ss.C, [c * k], end.tau, end.nu, np.append(_dense(ss.A), [0.0, np.inf]))
     assert lam.min() > 0
     # and the range stops below the gain-mode instability
@@ -210,6 +222,7 @@ def test_solver_failure_is_never_read_as_infeasible():
     out = certify_continuous(d, np.array([0.8 / G0]))
     assert out.grid.status == "exact"
     assert out.certified
+    assert _rechecked(certify_loop(_plant(ss), _ctrl(0.8 / G0), engine="continuous", gain_range=False), ss)
 
 
 def test_exact_zero_cb_does_not_cap_q():
@@ -224,5 +237,6 @@ def test_exact_zero_cb_does_not_cap_q():
     assert (C @ B)[0, 0] == 0.0
     res = certify_loop(_plant(ss), _ctrl(k), engine="continuous", gain_range=False)
     assert res.verdict == "certified", res.reason
+    assert _rechecked(res, ss)
     lam = he_z_min_eig(A, B, C, [k], res.tau, res.nu, np.append(_dense(A), [0.0, np.inf]))
     assert lam.min() > 0

@@ -10,7 +10,7 @@ from typer.testing import CliRunner
 from higs_cli.cli.app import app
 
 LOOP_KEYS = {"verdict", "engine", "multipliers", "spr_margin", "spr_margin_at_rad_s", "certified_gain_scale",
-             "checks", "P_min_eig", "decrease_max_eig"}
+             "checks", "P_min_eig", "decrease_max_eig", "plant_coordinates"}
 
 
 def _run(*args):
@@ -26,6 +26,9 @@ def test_mems_continuous_certified_json(tmp_path):
     assert loop["verdict"] == "certified" and loop["engine"] == "continuous"
     assert set(loop["multipliers"]) == {"tau", "nu"} and len(loop["multipliers"]["tau"]) == 2
     assert loop["spr_margin"] > 0 and loop["decrease_max_eig"] < 0 < loop["P_min_eig"]
+    pc = loop["plant_coordinates"]  # the re-check in the plant file's coordinates decided it
+    assert pc["passed"] and pc["decrease_max_eig"] < 0 < pc["positivity_min_eig"]
+    assert all(c["passed"] for c in loop["checks"])
 
 
 def test_mems_default_engine_is_discrete_and_common_gain_12_fails(tmp_path):

@@ -7,6 +7,7 @@ import numpy as np
 from higs_cli.design import DesignOptions, design
 from higs_cli.io.files import load_plant
 from higs_cli.loop import certify_loop
+from tests.loop.oracle import certificate_definite
 
 
 def test_spillover_designed_without_force_is_certified():
@@ -18,6 +19,7 @@ def test_spillover_designed_without_force_is_certified():
     # the controller written is certified again from scratch (same engine as the design's implementation)
     again = certify_loop(plant, r.controller, engine=r.guarantee.split("_", 1)[1], gain_range=False)
     assert again.verdict == "certified"
+    assert again.plant_check.passed and certificate_definite(again, plant.ss) == (True, True)
 
 
 def test_mems_design_states_both_statements(mems_plant):

@@ -17,6 +17,7 @@ from higs_cli.loop.runs import check_run
 from higs_cli.lti.models import modal_plant, random_collocated_modal
 from higs_cli.plant import Implementation, Plant
 from higs_cli.sim.scenarios import Scenario
+from tests.loop.oracle import certificate_definite
 
 
 def _plant(seed: int, collocated: bool) -> Plant:
@@ -53,6 +54,7 @@ def test_certificate_W_never_increases_along_runs(seed, collocated, engine, log_
     ctrl = Controller("higs", (frac * c * 0.5 / abs(G0),), (wmin * 10 ** log_w,), implementation=imp)
     cert = certify_loop(plant, ctrl, engine=engine, implementation=imp, gain_range=False)
     assert cert.certified
+    assert cert.plant_check.passed and certificate_definite(cert, ss) == (True, True)  # plant coordinates, 40 digits
     rng = np.random.default_rng(seed + 1)
     sc = Scenario(kind="initial", duration_s=min(8 * 2 * np.pi / wmin, 2.0), x0=tuple(rng.normal(size=ss.n_states)))
     if engine == "discrete":

@@ -27,9 +27,12 @@ Exit codes: 0 strictly_ni or ni; 1 ni_within_precision, undecided or not_ni; 2 b
 
 Loop mode (`--controller CTRL [--engine continuous|discrete]`): is the closed loop with this HIGS
 stable for every omega_h, NI plant or not? Verdicts: certified (exit 0), not_certified (exit 1),
-certified_on_measured_band (FRD-only plants, exit 1: the data cannot show the rest of the axis).
-Evidence: multipliers (tau, nu), the SPR margin of Z = T - TKG + sNG and where it is smallest, the
-float64 eigenvalues of both LMIs, the certified gain range along K_h; JSON key `loop`."""
+undecided (exit 1: a certificate found in modal coordinates fails its re-check in the plant's
+coordinates), certified_on_measured_band (FRD-only plants, exit 1: the data cannot show the rest of
+the axis). Evidence: multipliers (tau, nu), the SPR margin of Z = T - TKG + sNG and where it is
+smallest, both LMIs re-checked in the plant's coordinates (diagonally scaled, 50 digits where float64
+cannot decide), the certified gain range along K_h (every smaller scale is certified too); JSON key
+`loop`."""
 
 _STYLE = {"strictly_ni": "bold green", "ni": "green", "ni_within_precision": "yellow", "undecided": "magenta",
           "not_ni": "bold red"}

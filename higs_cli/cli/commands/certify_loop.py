@@ -9,7 +9,8 @@ import typer
 
 from higs_cli.cli.commands.common import fail, print_table, stdout_console
 
-_STYLE = {"certified": "bold green", "certified_on_measured_band": "yellow", "not_certified": "bold red"}
+_STYLE = {"certified": "bold green", "certified_on_measured_band": "yellow", "undecided": "magenta",
+          "not_certified": "bold red"}
 
 
 def _fmt(v) -> str:
@@ -58,6 +59,12 @@ def run_loop_certify(plant, controller_file: Optional[Path], engine: Optional[st
     if res.certified_gain_scale is not None:
         con.print(f"certified gain range: c K_h for 0 < c <= {res.certified_gain_scale:.6g} "
                   f"(K_h = {list(res.k_h)})")
+    if res.plant_check is not None:
+        pc = res.plant_check
+        con.print(f"re-check in the plant's coordinates: decrease max eig {pc.decrease_max_eig:.3g}, positivity min eig "
+                  f"{pc.positivity_min_eig:.3g} ({'pass' if pc.passed else 'FAIL'}; diagonally scaled, {pc.precision})")
+    for n in res.notes:
+        con.print(f"note: {escape(n)}")
     if res.reason:
         con.print(f"reason: {escape(res.reason)}")
     con.print(f"[{_STYLE[res.verdict]}]loop verdict: {res.verdict}[/] ({res.engine} engine) - {escape(res.theorem)}")
