@@ -168,11 +168,19 @@ def test_large_modal_grid_alone_is_refuted_at_099_of_ni_bound():
     G0s = 0.5 * (d.G0 + d.G0.T)
     k = np.full(4, 0.99 / np.max(np.linalg.eigvalsh(G0s)))
     coarse = np.logspace(np.log10(np.abs(d.poles_hat).min()) - 1, 1, 25)  # a grid that misses the modes
-    g = _search_mimo(d, k, coarse, 1e5)  # multipliers that are optimal for that grid
+    g = _search_mimo(d, k, coarse, 1e5)  # the solver finds multipliers that are positive on that grid
+    assert g.t_grid > 0
+    # Which grid-optimal multipliers the solver returns depends on the CPU's BLAS (on AVX2 they happen
+    # to survive the dense sweep), so the refuted case is fixed numbers: the grid optimum of one
+    # machine, rounded. The oracle shows them positive on the grid (0, inf included) and negative
+    # in between, both by about 3e-4, far above any round-off
+    tau = np.array([0.03, 0.029, 0.023, 0.028])
+    nu_hat = np.array([49024.317, 49507.095, 47615.47, 49378.393])
     ss = p.ss
-    lam = he_z_min_eig(ss.A, ss.B, ss.C, k, g.tau, g.nu_hat / d.w0, _dense(ss.A)[::10])
-    assert g.t_grid > 0 and lam.min() < 0  # the grid "certifies", the dense sweep refutes
-    assert not decide(d, k, g.tau, g.nu_hat).spr  # and so does the exact test
+    on_grid = he_z_min_eig(ss.A, ss.B, ss.C, k, tau, nu_hat / d.w0, np.append(coarse * d.w0, [0.0, np.inf]))
+    lam = he_z_min_eig(ss.A, ss.B, ss.C, k, tau, nu_hat / d.w0, _dense(ss.A)[::10])
+    assert on_grid.min() > 1e-4 and lam.min() < -1e-4  # the grid "certifies", the dense sweep refutes
+    assert not decide(d, k, tau, nu_hat).spr  # and so does the exact test
     out = multipliers_spr(d, k, coarse)  # cutting planes from that grid end with verified multipliers
     if out.spr_ok:
         lam = he_z_min_eig(ss.A, ss.B, ss.C, k, out.grid.tau, out.grid.nu_hat / d.w0, _dense(ss.A)[::10])
