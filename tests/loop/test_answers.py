@@ -144,3 +144,42 @@ def test_oracle_refutes_a_broken_certificate(mems_plant, paper_controller):
     assert certificate_definite(big, mems_plant.ss)[0] is False
     neg = dataclasses.replace(res, P=-res.P)
     assert certificate_definite(neg, mems_plant.ss) == (False, False)
+
+
+@pytest.mark.parametrize("ratio", [1.0, 1.5, 4.0])
+def test_derived_certificate_at_lower_gain_passes_the_oracle_continuous(mems_plant, paper_controller, ratio):
+    """Item 4, continuous: the certificate at 1.5 K_h gives one at 1.5 K_h / ratio (closed form), which
+    the independent 40-digit oracle accepts: the certified scales form an interval (0, r]."""
+    import dataclasses
+
+    from higs_cli.loop import lower_gain
+
+    hi = dataclasses.replace(paper_controller, k_h=tuple(1.5 * k for k in paper_controller.k_h))
+    res = certify_loop(mems_plant, hi, engine="continuous", gain_range=False)
+    assert res.verdict == "certified"
+    ma = res.multipliers_all
+    tau, nu, tau_p, P = lower_gain.continuous(ratio, ma["tau"], ma["nu_s"], ma["tau_positivity"], res.P)
+    low = dataclasses.replace(res, k_h=tuple(k / ratio for k in res.k_h),
+                              multipliers_all={"tau": tau, "nu_s": nu, "tau_positivity": tau_p}, P=P)
+    assert certificate_definite(low, mems_plant.ss) == (True, True)
+
+
+@pytest.mark.parametrize("ratio", [1.3, 3.0])
+def test_derived_certificate_at_lower_gain_passes_the_oracle_sampled(mems_plant, paper_controller, ratio):
+    """Item 4, sampled (delay 1): the certificate at 1.3 K_h gives one at 1.3 K_h / ratio, W gaining
+    mu (1 - 1/c) h_k^2 / (2 k); the independent oracle (its own ZOH and forms) accepts it."""
+    import dataclasses
+
+    from higs_cli.loop import lower_gain
+
+    hi = dataclasses.replace(paper_controller, k_h=tuple(1.3 * k for k in paper_controller.k_h))
+    res = certify_loop(mems_plant, hi, engine="discrete", implementation=Implementation(delay_samples=1),
+                       gain_range=False)
+    assert res.verdict == "certified"
+    ma = res.multipliers_all
+    k_low = np.asarray(res.k_h) / ratio
+    a, b, mu, a_p, P = lower_gain.discrete(ratio, k_low, mems_plant.ss.n_states, ma["tau_sector_k"],
+                                           ma["tau_sector_k1"], ma["nu_dissipation"], ma["tau_positivity"], res.P)
+    low = dataclasses.replace(res, k_h=tuple(k_low), P=P, multipliers_all={
+        "tau_sector_k": a, "tau_sector_k1": b, "nu_dissipation": mu, "tau_positivity": a_p})
+    assert certificate_definite(low, mems_plant.ss) == (True, True)

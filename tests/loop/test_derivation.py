@@ -471,3 +471,49 @@ def test_sampled_certificate_holds_along_kernel_runs():
         tol = 1e-12 * np.abs(Sv).max() * np.einsum("ki,ki->k", Z, Z)[:-1] + 1e-300
         assert np.all(np.diff(Wk) <= tol)
         assert Wk[-1] < 1e-3 * Wk[0]
+
+
+# --- section 4: a certificate at c K (c >= 1) gives one at K ---------------------------------------
+
+def test_lower_gain_continuous_identities(loop_symbols):
+    """With (c T, N) at K against (T, N) at c K: the decrease forms differ by -(c - 1) u'T u, the
+    positivity forms (multiplier c T' against T') by (1 - 1/c) u'N K^-1 u / 2 + (c - 1) u'T'u."""
+    A, B, C, P, K, N, T, x, u = loop_symbols
+    c = sp.Symbol("c", positive=True)
+    Tp = _sym_diag("tp", M_IN, nonnegative=True)
+    q = _q(P, N, A, B, C, x, u)
+
+    def dec(Kg, Tg):  # q + sum_i tau_i u_i (k_i e_i - u_i)
+        return q + (u.T * Tg * (Kg * C * x - u))[0, 0]
+
+    def pos(Kg, Tg):  # W - sum_i tau'_i u_i (k_i e_i - u_i)
+        return _W(P, N, Kg, C, x, u) - (u.T * Tg * (Kg * C * x - u))[0, 0]
+
+    assert sp.expand(dec(K, c * T) - dec(c * K, T) + (c - 1) * (u.T * T * u)[0, 0]) == 0
+    want = (1 - 1 / c) * (u.T * N * K.inv() * u)[0, 0] / 2 + (c - 1) * (u.T * Tp * u)[0, 0]
+    assert sp.simplify(pos(K, c * Tp) - pos(c * K, Tp) - want) == 0
+
+
+def test_lower_gain_discrete_identities():
+    """Per channel: S0 at c k is c S0 + (c - 1) h_k^2 at k (S1 likewise), mu D at c k is mu D at k plus
+    mu (1 - 1/c)/(2k) (h_k+1^2 - h_k^2); so with W' = W + mu (1 - 1/c)/(2k) h_k^2 and multipliers
+    (c a, c b, mu) the decrease form at k is the one at c k minus (c - 1)(a h_k^2 + b h_k+1^2)."""
+    e0, e1, h0, h1, dW = sp.symbols("e0 e1 h0 h1 dW", real=True)
+    k, c, a, b, mu = sp.symbols("k c a b mu", positive=True)
+
+    def S(h, e, kk):
+        return h * (kk * e - h)
+
+    def D(kk):
+        return (h1 - h0) * (e1 - (h1 + h0) / (2 * kk))
+
+    assert sp.expand(S(h0, e0, c * k) - c * S(h0, e0, k) - (c - 1) * h0 ** 2) == 0
+    alpha = (1 - 1 / c) / (2 * k)
+    assert sp.simplify(D(c * k) - D(k) - alpha * (h1 ** 2 - h0 ** 2)) == 0
+    at_ck = dW + a * S(h0, e0, c * k) + b * S(h1, e1, c * k) + mu * D(c * k)
+    at_k = (dW + mu * alpha * (h1 ** 2 - h0 ** 2)) + c * a * S(h0, e0, k) + c * b * S(h1, e1, k) + mu * D(k)
+    assert sp.simplify(at_k - (at_ck - (c - 1) * (a * h0 ** 2 + b * h1 ** 2))) == 0
+    # positivity with c a': W' - c a' S0(k) = (W - a' S0(c k)) + mu alpha h_k^2 + (c - 1) a' h_k^2
+    ap, Wz = sp.symbols("ap Wz", real=True)
+    lhs = (Wz + mu * alpha * h0 ** 2) - c * ap * S(h0, e0, k)
+    assert sp.simplify(lhs - ((Wz - ap * S(h0, e0, c * k)) + mu * alpha * h0 ** 2 + (c - 1) * ap * h0 ** 2)) == 0
