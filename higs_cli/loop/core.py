@@ -95,8 +95,12 @@ def end_points(c: float, rel: float, count: int = 5) -> list[float]:
     return [c * (1 - rel * 4.0 ** i) for i in range(count) if rel * 4.0 ** i < 1]
 
 
+FIXED_OMEGA_FACTORS = (0.5, 1.0, 1.5, 2.0, 3.0, 5.0, 10.0)  # scales tried, times the omega_h-free range
+
+
 def certify_loop(plant: Plant, controller: Controller, *, engine: str | None = None,
-                 implementation: Implementation | None = None, gain_range: bool = True) -> LoopCertificate:
+                 implementation: Implementation | None = None, gain_range: bool = True,
+                 omega_h_range: tuple[np.ndarray, np.ndarray] | None = None) -> LoopCertificate:
     """Certify the closed loop of ``plant`` with the HIGS ``controller`` (every omega_h at once).
 
     Parameters
@@ -111,6 +115,10 @@ def certify_loop(plant: Plant, controller: Controller, *, engine: str | None = N
         Overrides the plant's and controller's implementation block (sample rate, delay, limit).
     gain_range
         Also compute the largest certified scale c of K_h (bisection).
+    omega_h_range
+        ``(lo, hi)`` per channel (rad/s): also the certificate for integrator frequencies in that range
+        (continuous engine; :mod:`higs_cli.loop.fixed_omega`), in ``fixed_omega_h``, checked at K_h
+        and at the scales ``FIXED_OMEGA_FACTORS`` times the omega_h-free range.
 
     Returns
     -------
@@ -128,10 +136,15 @@ def certify_loop(plant: Plant, controller: Controller, *, engine: str | None = N
         return _frd_certificate(plant, k_h)
     data = loop_data(plant.ss, plant.source_file or plant.name)
     engine = engine or default_engine(plant, controller)
+    if omega_h_range is not None and engine == "discrete":
+        raise ArgumentError("omega_h_range", "the fixed-omega_h certificate is for the continuous engine only")
     if engine == "continuous":
         from higs_cli.loop.certify_continuous import continuous_certificate
 
-        return continuous_certificate(plant, data, k_h, gain_range)
+        cert = continuous_certificate(plant, data, k_h, gain_range)
+        if omega_h_range is None:
+            return cert
+        return _with_fixed_omega(cert, data, k_h, omega_h_range)
     imp = plant.implementation.merged(controller.implementation).merged(implementation)
     if imp.sample_rate_hz is None or not imp.sample_rate_hz > 0:
         raise InputError(plant.source_file or plant.name, "implementation.sample_rate_hz",
@@ -139,6 +152,21 @@ def certify_loop(plant: Plant, controller: Controller, *, engine: str | None = N
     from higs_cli.loop.certify_discrete import discrete_certificate
 
     return discrete_certificate(plant, data, k_h, imp, gain_range)
+
+
+def _with_fixed_omega(cert: LoopCertificate, data: LoopData, k_h: np.ndarray,
+                      omega_h_range: tuple[np.ndarray, np.ndarray]) -> LoopCertificate:
+    import dataclasses
+
+    from higs_cli.loop.fixed_omega import certify_fixed_omega
+
+    lo, hi = (np.broadcast_to(np.asarray(v, float), (data.m,)).copy() for v in omega_h_range)
+    if not (np.all(lo > 0) and np.all(hi >= lo) and np.all(np.isfinite(hi))):
+        raise ArgumentError("omega_h_range", f"expected 0 < lo <= hi (rad/s), got {lo.tolist()}, {hi.tolist()}")
+    base = cert.certified_gain_scale or 1.0
+    cap = cert.gain_mode_limit_scale if cert.gain_mode_limit_scale is not None else np.inf
+    scales = tuple(sorted({float(base * f) for f in FIXED_OMEGA_FACTORS if base * f < cap} - {1.0}))
+    return dataclasses.replace(cert, fixed_omega_h=certify_fixed_omega(data, k_h, lo, hi, scales))
 
 
 def _frd_certificate(plant: Plant, k_h: np.ndarray) -> LoopCertificate:

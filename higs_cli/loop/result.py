@@ -69,6 +69,7 @@ class LoopCertificate:
     storage: Any = None  # the certificate's W, see higs_cli.loop.storage (not serialized)
     plant_check: Any = None  # higs_cli.loop.recheck.PlantCheck of the published certificate (None: none)
     gain_scales_checked: tuple[float, ...] = ()  # every scale whose full certificate was built and re-checked
+    fixed_omega_h: Any = None  # higs_cli.loop.fixed_omega.FixedOmegaCertificate when asked for
 
     @property
     def certified(self) -> bool:
@@ -87,6 +88,7 @@ class LoopCertificate:
             "P_min_eig": self.P_min_eig,
             "decrease_max_eig": self.decrease_max_eig,
             "plant_coordinates": None if self.plant_check is None else self.plant_check.to_dict(),
+            "fixed_omega_h": None if self.fixed_omega_h is None else self.fixed_omega_h.to_dict(),
         }
 
     def evidence(self) -> dict[str, Any]:

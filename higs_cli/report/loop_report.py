@@ -97,6 +97,12 @@ def _markdown(res: LoopCertificate, images: list[Path]) -> str:
                   f"{pc.decrease_max_eig:.3g}, positivity LMI min eig {pc.positivity_min_eig:.3g} "
                   f"({'pass' if pc.passed else 'FAIL'})", ""]
     lines += [f"Note: {n}" for n in res.notes] + ([""] if res.notes else [])
+    fx = res.fixed_omega_h
+    if fx is not None:
+        lines += [f"Certificate for omega_h in {list(fx.omega_h_lo)}..{list(fx.omega_h_hi)} rad/s: **`{fx.verdict}`**, "
+                  f"certified at the scales {[round(c, 6) for c in fx.scales_certified]} of K_h (checked: "
+                  f"{[round(c, 6) for c in fx.scales_checked]}; no claim between them)"
+                  + (f"; {fx.reason}" if fx.reason else ""), ""]
     if res.saturation:
         lines += [f"Saturation: {res.saturation}", ""]
     lines += ["| check | result | value | detail |", "|---|---|---|---|"]

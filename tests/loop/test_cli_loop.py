@@ -10,7 +10,7 @@ from typer.testing import CliRunner
 from higs_cli.cli.app import app
 
 LOOP_KEYS = {"verdict", "engine", "multipliers", "spr_margin", "spr_margin_at_rad_s", "certified_gain_scale",
-             "checks", "P_min_eig", "decrease_max_eig", "plant_coordinates"}
+             "checks", "P_min_eig", "decrease_max_eig", "plant_coordinates", "fixed_omega_h"}
 
 
 def _run(*args):

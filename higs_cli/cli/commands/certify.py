@@ -32,7 +32,8 @@ coordinates), certified_on_measured_band (FRD-only plants, exit 1: the data cann
 the axis). Evidence: multipliers (tau, nu), the SPR margin of Z = T - TKG + sNG and where it is
 smallest, both LMIs re-checked in the plant's coordinates (diagonally scaled, 50 digits where float64
 cannot decide), the certified gain range along K_h (every smaller scale is certified too); JSON key
-`loop`."""
+`loop`. `--at-omega-h` / `--omega-h-range LO,HI` add the certificate for that omega_h (continuous
+engine, JSON `loop.fixed_omega_h`); the exit code is then 0 when either certificate holds."""
 
 _STYLE = {"strictly_ni": "bold green", "ni": "green", "ni_within_precision": "yellow", "undecided": "magenta",
           "not_ni": "bold red"}
@@ -72,6 +73,12 @@ def register(app: typer.Typer) -> None:
                                              help="Loop to certify with --controller: the continuous HIGS loop or "
                                                   "the sampled loop (default: discrete when the plant has an "
                                                   "implementation block)."),
+        at_omega_h: bool = typer.Option(False, "--at-omega-h",
+                                        help="With --controller: also certify the loop for the controller's own "
+                                             "omega_h (continuous engine; JSON loop.fixed_omega_h)."),
+        omega_h_range: Optional[str] = typer.Option(None, "--omega-h-range", metavar="LO,HI",
+                                                    help="With --controller: also certify the loop for every "
+                                                         "omega_h in [LO, HI] rad/s (continuous engine)."),
         quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress and no tables; exit code and files only."),
     ) -> None:
         import warnings
@@ -85,10 +92,10 @@ def register(app: typer.Typer) -> None:
         warnings.filterwarnings("ignore", module="cvxpy")
         output_mode(json_path, quiet)
         plant = load_plant(plant_file)
-        if controller_file is not None or engine is not None:
+        if controller_file is not None or engine is not None or at_omega_h or omega_h_range is not None:
             from higs_cli.cli.commands.certify_loop import run_loop_certify
 
-            run_loop_certify(plant, controller_file, engine, json_path, report_dir)
+            run_loop_certify(plant, controller_file, engine, json_path, report_dir, at_omega_h, omega_h_range)
         with stderr_console().status(f"certifying {escape(plant.name)} (frequency test, NI-lemma LMI)"):
             res = certify(plant)  # seconds on a busy machine: a spinner says it is working
         con = stdout_console()

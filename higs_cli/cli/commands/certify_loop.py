@@ -21,8 +21,28 @@ def _fmt(v) -> str:
     return str(v)
 
 
+def _omega_range(controller, at_omega_h: bool, text: Optional[str]):
+    """(lo, hi) per channel from --at-omega-h (the controller's omega_h) or --omega-h-range LO,HI."""
+    import numpy as np
+
+    if at_omega_h and text is not None:
+        fail("command line: give --at-omega-h or --omega-h-range, not both", 2)
+    if at_omega_h:
+        w = np.asarray(controller.omega_h, float)
+        return w, w
+    if text is None:
+        return None
+    try:
+        lo, hi = (float(v) for v in text.split(","))
+    except ValueError:
+        fail(f"command line: --omega-h-range: expected LO,HI in rad/s, got {text!r}", 2)
+    if not (0 < lo <= hi < float("inf")):
+        fail(f"command line: --omega-h-range: expected 0 < LO <= HI (rad/s), got {text!r}", 2)
+    return np.array([lo]), np.array([hi])
+
+
 def run_loop_certify(plant, controller_file: Optional[Path], engine: Optional[str], json_path: Optional[Path],
-                     report_dir: Optional[Path]) -> None:
+                     report_dir: Optional[Path], at_omega_h: bool = False, omega_h_range: Optional[str] = None) -> None:
     """Certify the loop, print the evidence, write JSON/report, exit 0 (certified) or 1."""
     from rich.table import Table
 
@@ -32,11 +52,17 @@ def run_loop_certify(plant, controller_file: Optional[Path], engine: Optional[st
     from higs_cli.ni import certify
 
     if controller_file is None:
-        fail("command line: --engine needs --controller CTRL (the loop to certify)", 2)
+        fail("command line: --engine, --at-omega-h and --omega-h-range need --controller CTRL (the loop to certify)", 2)
     if engine is not None and engine not in ("continuous", "discrete"):
         fail(f"command line: --engine: expected continuous or discrete, got {engine!r}", 2)
     controller = load_controller(controller_file)
-    res = certify_loop(plant, controller, engine=engine)
+    rng = _omega_range(controller, at_omega_h, omega_h_range)
+    if rng is not None:
+        if engine == "discrete":
+            fail("command line: --at-omega-h / --omega-h-range: the fixed-omega_h certificate is for the "
+                 "continuous engine (give --engine continuous)", 2)
+        engine = "continuous"
+    res = certify_loop(plant, controller, engine=engine, omega_h_range=rng)
     con = stdout_console()
     tab = Table(title=f"loop certificate of {escape(res.plant)} with {escape(controller.name or controller_file)} ({res.engine} engine)")
     for col in ("check", "result", "value", "detail"):
@@ -68,6 +94,14 @@ def run_loop_certify(plant, controller_file: Optional[Path], engine: Optional[st
     if res.reason:
         con.print(f"reason: {escape(res.reason)}")
     con.print(f"[{_STYLE[res.verdict]}]loop verdict: {res.verdict}[/] ({res.engine} engine) - {escape(res.theorem)}")
+    fx = res.fixed_omega_h
+    if fx is not None:
+        band = ", ".join(f"{a:.6g}" if a == b else f"{a:.6g}..{b:.6g}" for a, b in zip(fx.omega_h_lo, fx.omega_h_hi))
+        con.print(f"[{_STYLE[fx.verdict]}]fixed omega_h verdict: {fx.verdict}[/] (omega_h = {band} rad/s; "
+                  f"certified at scales {[float(f'{c:.6g}') for c in fx.scales_certified]} of the "
+                  f"{len(fx.scales_checked)} checked, no claim between them)")
+        if fx.reason:
+            con.print(f"fixed omega_h: {escape(fx.reason)}")
     if json_path is not None:
         ni = certify(plant)
         from higs_cli.cli.commands.common import emit_json
@@ -81,4 +115,5 @@ def run_loop_certify(plant, controller_file: Optional[Path], engine: Optional[st
         with report_folder(report_dir) as folder:  # a failure leaves no half-written folder
             write_loop_report(res, plant, folder)
         con.print(f"report written to {escape(report_dir)}/report.md, report.html")
-    raise typer.Exit(0 if res.verdict == "certified" else 1)
+    ok = res.verdict == "certified" or (fx is not None and fx.verdict == "certified")
+    raise typer.Exit(0 if ok else 1)

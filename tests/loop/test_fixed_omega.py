@@ -1,0 +1,147 @@
+"""The certificate for a given omega_h (continuous engine) against the event-exact hybrid simulation.
+
+Independent references: the exact event-driven continuous engine (higs_cli.sim.continuous, which
+knows nothing of the certificate), the gain-mode eigenvalues of A + B K C, and V = (x, u)' P (x, u)
+evaluated along simulated runs with the published P (plant coordinates).
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from higs_cli.cli.app import app
+from higs_cli.controller import Controller
+from higs_cli.io.files import load_plant
+from higs_cli.loop import certify_loop
+from higs_cli.sim.continuous import simulate_continuous
+from higs_cli.sim.scenarios import Scenario
+
+W_SLOW = 22.36069634  # rad/s, the slower mode of noncollocated_chain2
+
+
+def _chain():
+    p = load_plant("noncollocated_chain2")
+    G0 = float(-(p.ss.C @ np.linalg.solve(p.ss.A, p.ss.B))[0, 0])
+    return p, G0
+
+
+def _growth(ss, ctrl, x0, duration):
+    """|x| over the last tenth of the run / |x| over the first tenth (exact hybrid engine)."""
+    tr = simulate_continuous(ss, ctrl, Scenario(kind="initial", duration_s=duration, x0=tuple(x0)))
+    x = tr.x
+    n = max(len(x) // 10, 1)
+    return float(np.linalg.norm(x[-n:]) / np.linalg.norm(x[:n])), tr
+
+
+def test_higs_specific_instability_is_never_certified():
+    """k_h = 0.5 / G(0), omega_h = 300 x the slow mode: the gain-mode loop is stable (limit 2 x k_h),
+    yet the hybrid loop grows in the exact simulation; neither certificate may certify it."""
+    p, G0 = _chain()
+    ss = p.ss
+    k = 0.5 / G0
+    w = 300 * W_SLOW
+    assert np.max(np.linalg.eigvals(ss.A + k * ss.B @ ss.C).real) < 0  # gain mode alone is stable
+    g, _tr = _growth(ss, Controller("higs", (k,), (w,)), (1.0, 0.5, 0.0, 0.0), 40 * 2 * np.pi / W_SLOW)
+    assert g > 2.0  # unstable (HIGS-specific)
+    res = certify_loop(p, Controller("higs", (k,), (w,)), engine="continuous", omega_h_range=([w], [w]))
+    assert res.verdict != "certified"
+    assert res.fixed_omega_h.verdict != "certified"
+    assert 1.0 not in res.fixed_omega_h.scales_certified
+
+
+def test_fixed_omega_certifies_beyond_the_omega_free_range_and_simulation_agrees():
+    """k_h = 0.05 / G(0), omega_h at the slow mode: the omega_h-free certificate stops at 0.66 x k_h,
+    the fixed-omega_h one certifies k_h itself; runs of the exact engine from several initial states
+    decay, and V with the published P never increases along them beyond round-off."""
+    p, G0 = _chain()
+    ss = p.ss
+    k, w = 0.05 / G0, W_SLOW
+    ctrl = Controller("higs", (k,), (w,))
+    res = certify_loop(p, ctrl, engine="continuous", omega_h_range=([w], [w]))
+    assert res.verdict == "not_certified" and res.certified_gain_scale < 1.0
+    fx = res.fixed_omega_h
+    assert fx.verdict == "certified" and 1.0 in fx.scales_certified
+    assert fx.plant_check.passed and fx.plant_check.decrease_max_eig < 0 < fx.plant_check.positivity_min_eig
+    P = fx.P
+    rng = np.random.default_rng(3)
+    for x0 in [(1.0, 0.5, 0.0, 0.0), (0.0, 0.0, 3.0, -2.0)] + [tuple(rng.normal(size=4)) for _ in range(3)]:
+        g, tr = _growth(ss, ctrl, x0, 40 * 2 * np.pi / W_SLOW)
+        assert g < 0.5
+        z = np.hstack([tr.x, tr.x_h])
+        V = np.einsum("ki,ij,kj->k", z, P, z)
+        size = np.einsum("ki,ij,kj->k", np.abs(z), np.abs(P), np.abs(z))
+        assert np.max(np.diff(V)) <= 1e-9 * np.max(size)
+        assert V[-1] < V[0]
+
+
+def test_omega_range_end_points_and_cli(tmp_path):
+    """--omega-h-range: one (P, multipliers) for both ends covers the range (affine in omega_h); JSON
+    loop.fixed_omega_h; bad ranges are one-line usage errors."""
+    p, G0 = _chain()
+    ctrl = tmp_path / "c.yaml"
+    ctrl.write_text(f"controller:\n  type: higs\n  k_h: [{0.05 / G0}]\n  omega_h: [{W_SLOW}]\n")
+    out = tmp_path / "o.json"
+    r = CliRunner().invoke(app, ["certify", "noncollocated_chain2", "--controller", str(ctrl), "--omega-h-range",
+                                 f"{0.8 * W_SLOW},{1.25 * W_SLOW}", "--json", str(out)])
+    assert r.exit_code in (0, 1), r.output
+    fx = json.loads(out.read_text())["loop"]["fixed_omega_h"]
+    assert fx["omega_h_rad_s"] == [[pytest.approx(0.8 * W_SLOW)], [pytest.approx(1.25 * W_SLOW)]]
+    assert (r.exit_code == 0) == (fx["verdict"] == "certified")
+    if fx["verdict"] == "certified":
+        assert fx["plant_coordinates"]["passed"]
+    for bad in ("3", "5,1", "a,b"):
+        r = CliRunner().invoke(app, ["certify", "noncollocated_chain2", "--controller", str(ctrl),
+                                     "--omega-h-range", bad])
+        assert r.exit_code == 2 and "--omega-h-range" in r.output and len(r.output.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_decrease_form_is_dV_dt_plus_the_s_procedure_terms(seed):
+    """The package's decrease matrix, at random points, against dV/dt and the constraint terms written
+    out here from the hybrid dynamics (2 channels, every mode combination)."""
+    from higs_cli.loop.fixed_omega import combos, decrease_form, positivity_form
+
+    rng = np.random.default_rng(seed)
+    n, m = 4, 2
+    A, B, C = rng.normal(size=(n, n)), rng.normal(size=(n, m)), rng.normal(size=(m, n))
+    k, om = rng.uniform(0.5, 2, m), rng.uniform(0.1, 5, m)
+    P = rng.normal(size=(n + m, n + m))
+    P = P + P.T
+    a, b, g = rng.uniform(0, 1, m), rng.uniform(0, 1, m), rng.uniform(0, 1, m)
+    for G in combos(m):
+        I = [i for i in range(m) if i not in G]
+        xs = rng.normal(size=n + len(I))
+        x = xs[:n]
+        u = k * (C @ x)  # gain-mode channels sit on u = k e
+        u[I] = xs[n:]
+        e = C @ x
+        xd = A @ x + B @ u
+        ed = C @ xd
+        ud = np.where(np.isin(np.arange(m), I), om * e, k * ed)
+        xi, xid = np.concatenate([x, u]), np.concatenate([xd, ud])
+        want = 2 * xi @ P @ xid
+        want += sum(a[i] * u[i] * (k[i] * e[i] - u[i]) + b[i] * e[i] * (k[i] * e[i] - u[i]) for i in I)
+        want += sum(g[i] * e[i] * (om[i] * e[i] - k[i] * ed[i]) for i in G)
+        got = xs @ decrease_form(A, B, C, k, om, P, G, a, b, g) @ xs
+        assert got == pytest.approx(want, rel=1e-10, abs=1e-10)
+    xi = rng.normal(size=n + m)
+    e, u = C @ xi[:n], xi[n:]
+    want = xi @ P @ xi - sum(a[i] * u[i] * (k[i] * e[i] - u[i]) + b[i] * e[i] * (k[i] * e[i] - u[i]) for i in range(m))
+    assert xi @ positivity_form(C, k, P, a, b) @ xi == pytest.approx(want, rel=1e-10, abs=1e-10)
+
+
+def test_sector_facts_used_in_integrator_mode():
+    """On the sector (u between 0 and k e) both u (k e - u) >= 0 and e (k e - u) >= 0: exact rational
+    brute force over signs and magnitudes."""
+    from fractions import Fraction as F
+
+    vals = [F(p, q) for p in range(-6, 7) for q in (1, 3)]
+    for k in (F(1, 2), F(2), F(7, 3)):
+        for e in vals:
+            for s in (F(0), F(1, 4), F(1, 2), F(1)):
+                u = s * k * e  # every point of the sector, as a fraction of the way from 0 to k e
+                assert u * (k * e - u) >= 0 and e * (k * e - u) >= 0
