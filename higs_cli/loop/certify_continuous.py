@@ -98,6 +98,28 @@ def plant_check_row(pc: recheck.PlantCheck, what: str) -> Check:
                  f"diagonally scaled, {pc.precision}")
 
 
+DERIVED_FAILED = "the certificate derived at c = 1 does not pass its re-check in the plant's coordinates"
+
+
+def modal_only_reason(pc: recheck.PlantCheck) -> str:
+    """The reason of an ``undecided`` verdict (both engines)."""
+    return ("the certificate holds in the scaled modal coordinates it was found in, but its re-check in the "
+            f"plant's coordinates fails (decrease max eig {pc.decrease_max_eig:.3g}, positivity min eig "
+            f"{pc.positivity_min_eig:.3g}): nothing is proved either way")
+
+
+def range_check(scale: float | None, found: bool, verdict: str, gain_range: bool, rel: float, limit: str) -> Check:
+    """The "certified gain range" row (both engines): the range is proved by section 4 of the proof."""
+    if found:
+        what = f"largest c with c K_h certified (bisection, rel. {rel:g}; every smaller c follows from it)"
+    elif verdict == "certified":
+        what = "c = 1 certified; " + ("no full certificate at the scales above 1 tried" if gain_range
+                                      else "larger scales not searched")
+    else:
+        what = "no scale certified"
+    return Check("certified gain range along K_h", scale is not None and scale >= 1.0, scale, f"{what}; {limit}")
+
+
 def continuous_certificate(plant: Plant, data: LoopData, k_h: np.ndarray, gain_range: bool) -> LoopCertificate:
     out1, cert1 = _full(data, k_h, 1.0)
     cap = gain_mode_limit(data, k_h)
@@ -132,27 +154,19 @@ def continuous_certificate(plant: Plant, data: LoopData, k_h: np.ndarray, gain_r
             cert = _Cert(1.0, rng.out, tau, nu, tau_p, P, pc)
         else:  # cannot happen in exact arithmetic (the derived matrices are bounded by the checked ones)
             verdict, scale, cert = "undecided", None, None
-            reason = "the certificate derived at c = 1 does not pass its re-check in the plant's coordinates"
+            reason = DERIVED_FAILED
     elif cert1 is not None:  # holds in the modal coordinates only
         verdict, cert, decisive, scale = "undecided", None, out1, None
         checks += _spr_checks(data, out1, "") + _lyap_checks(out1, "") + [plant_check_row(cert1.plant, "c = 1")]
-        reason = ("the certificate holds in the scaled modal coordinates it was found in, but its re-check in the "
-                  f"plant's coordinates fails (decrease max eig {cert1.plant.decrease_max_eig:.3g}, positivity min "
-                  f"eig {cert1.plant.positivity_min_eig:.3g}): nothing is proved either way")
+        reason = modal_only_reason(cert1.plant)
     else:
         verdict, cert, decisive = "not_certified", None, out1
         scale = rng.scale if rng is not None else None
         checks += _spr_checks(data, out1, "") + _lyap_checks(out1, "")
         reason = out1.reason
     if gain_range or verdict == "certified":
-        if rng is not None or verdict == "certified":
-            what = (f"largest c with c K_h certified (bisection, rel. {REL:g}, every smaller c follows from it)"
-                    if rng is not None else "c = 1 certified; " + ("no full certificate at the scales above 1 tried"
-                                                                   if gain_range else "larger scales not searched"))
-        else:
-            what = "no scale certified"
-        checks.append(Check("certified gain range along K_h", scale is not None and scale >= 1.0, scale,
-                            f"{what}; the gain-mode loop limits c < {cap:.6g}"))
+        checks.append(range_check(scale, rng is not None, verdict, gain_range, REL,
+                                  f"the gain-mode loop limits c < {cap:.6g}"))
     bands, tau, nu_hat, storage, P = (), decisive.grid.tau, decisive.grid.nu_hat, None, None
     dec = decisive.spr
     if cert is not None:

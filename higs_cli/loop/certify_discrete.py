@@ -14,7 +14,7 @@ import numpy as np
 
 from higs_cli.loop import discrete as dsc
 from higs_cli.loop import lower_gain, recheck
-from higs_cli.loop.certify_continuous import plant_check_row
+from higs_cli.loop.certify_continuous import DERIVED_FAILED, modal_only_reason, plant_check_row, range_check
 from higs_cli.loop.core import end_points, gain_mode_limit, largest_scale
 from higs_cli.loop.problem import LoopData
 from higs_cli.loop.result import THEOREM, LoopCertificate
@@ -100,13 +100,11 @@ def discrete_certificate(plant: Plant, data: LoopData, k_h: np.ndarray, imp: Imp
             cert = _Cert(1.0, rng.sol, (a, b, mu, a_p), P, pc)
         else:  # cannot happen in exact arithmetic (the derived matrices are bounded by the checked ones)
             verdict, scale, cert = "undecided", None, None
-            reason = "the certificate derived at c = 1 does not pass its re-check in the plant's coordinates"
+            reason = DERIVED_FAILED
     elif cert1 is not None:
         verdict, cert, scale = "undecided", None, None
         checks += _lyap_checks(sol1, "") + [plant_check_row(cert1.plant, "c = 1")]
-        reason = ("the certificate holds in the scaled modal coordinates it was found in, but its re-check in the "
-                  f"plant's coordinates fails (decrease max eig {cert1.plant.decrease_max_eig:.3g}, positivity min "
-                  f"eig {cert1.plant.positivity_min_eig:.3g}): nothing is proved either way")
+        reason = modal_only_reason(cert1.plant)
     else:
         verdict, cert = "not_certified", None
         scale = rng.scale if rng is not None else None
@@ -115,13 +113,8 @@ def discrete_certificate(plant: Plant, data: LoopData, k_h: np.ndarray, imp: Imp
         reason = ("no certificate: the decrease and positivity LMIs do not clear their round-off level "
                   f"(decrease max eig {c1.decrease_max_eig:.3g}, positivity min eig {c1.positivity_min_eig:.3g})")
     if gain_range or verdict == "certified":
-        what = ("largest c with c K_h certified for this sampled loop (bisection, rel. "
-                f"{REL:g}; every smaller c follows from it)" if rng is not None else
-                (("c = 1 certified; " + ("no full certificate at the scales above 1 tried" if gain_range
-                                         else "larger scales not searched")) if verdict == "certified"
-                 else "no scale certified"))
-        checks.append(Check("certified gain range along K_h", scale is not None and scale >= 1.0, scale,
-                            f"{what}; the continuous gain-mode loop limits c < {cap:.6g}"))
+        checks.append(range_check(scale, rng is not None, verdict, gain_range, REL,
+                                  f"the continuous gain-mode loop limits c < {cap:.6g}"))
     limit = output_limits(imp, data.m, "implementation")
     shown = cert if cert is not None else cert1
     mult = shown.mult if shown is not None else (sol1.a, sol1.b, sol1.c, sol1.a_pos)

@@ -214,7 +214,8 @@ class FixedOmegaCertificate:
                 "reason": self.reason}
 
 
-def _one(data, k_h, omegas):
+def solve_and_check(data: LoopData, k_h: np.ndarray, omegas: list[np.ndarray]):
+    """(FixedSolve, P in plant coordinates or None, its PlantCheck or None) for one gain."""
     fs = solve(data, k_h, omegas)
     if not fs.passed:
         return fs, None, None
@@ -230,14 +231,14 @@ def certify_fixed_omega(data: LoopData, k_h: np.ndarray, omega_lo: np.ndarray, o
     if not data.hurwitz:
         return FixedOmegaCertificate("not_certified", tuple(omega_lo), tuple(omega_hi), (), (1.0,), None, None,
                                      "A is not Hurwitz: at u = 0 no quadratic V decreases")
-    fs, P, pc = _one(data, k_h, omegas)
+    fs, P, pc = solve_and_check(data, k_h, omegas)
     ok = pc is not None and pc.passed
     certified, checked = [1.0] if ok else [], [1.0]
     for s in scales:
         if s == 1.0:
             continue
         checked.append(float(s))
-        _f, _P, pcs = _one(data, s * k_h, omegas)
+        _f, _P, pcs = solve_and_check(data, s * k_h, omegas)
         if pcs is not None and pcs.passed:
             certified.append(float(s))
     if ok:

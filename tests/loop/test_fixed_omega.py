@@ -17,6 +17,8 @@ from higs_cli.cli.app import app
 from higs_cli.controller import Controller
 from higs_cli.io.files import load_plant
 from higs_cli.loop import certify_loop
+from higs_cli.loop.fixed_omega import solve_and_check
+from higs_cli.loop.problem import loop_data
 from higs_cli.sim.continuous import simulate_continuous
 from higs_cli.sim.scenarios import Scenario
 
@@ -66,7 +68,12 @@ def test_fixed_omega_certifies_beyond_the_omega_free_range_and_simulation_agrees
     fx = res.fixed_omega_h
     assert fx.verdict == "certified" and 1.0 in fx.scales_certified
     assert fx.plant_check.passed and fx.plant_check.decrease_max_eig < 0 < fx.plant_check.positivity_min_eig
-    P = fx.P
+    _assert_runs_decay(ss, ctrl, fx.P)
+
+
+def _assert_runs_decay(ss, ctrl, P):
+    """Exact runs from several initial states decay, and V = (x, u)' P (x, u) never increases beyond
+    round-off along them."""
     rng = np.random.default_rng(3)
     for x0 in [(1.0, 0.5, 0.0, 0.0), (0.0, 0.0, 3.0, -2.0)] + [tuple(rng.normal(size=4)) for _ in range(3)]:
         g, tr = _growth(ss, ctrl, x0, 40 * 2 * np.pi / W_SLOW)
@@ -76,6 +83,24 @@ def test_fixed_omega_certifies_beyond_the_omega_free_range_and_simulation_agrees
         size = np.einsum("ki,ij,kj->k", np.abs(z), np.abs(P), np.abs(z))
         assert np.max(np.diff(V)) <= 1e-9 * np.max(size)
         assert V[-1] < V[0]
+
+
+def test_designed_controller_fixed_omega_doubles_the_certified_scale():
+    """The controller `higs design` delivers for noncollocated_chain2 (k_h = 32.76, omega_h = 2360 rad/s):
+    the omega_h-free range ends at 1.008 x K_h, the fixed-omega_h certificate holds at 2.016 x K_h (it is
+    refused at 3.02 x: the issue's 3 x is not reached), and the exact simulation confirms the loop at
+    that scale."""
+    p, _G0 = _chain()
+    k, w = 32.76180013, 2360.488352
+    res = certify_loop(p, Controller("higs", (k,), (w,)), engine="continuous", omega_h_range=([w], [w]))
+    base = res.certified_gain_scale
+    assert res.verdict == "certified" and 1.0 <= base < 1.02
+    fx = res.fixed_omega_h
+    top = fx.largest_certified_scale
+    assert fx.verdict == "certified" and top >= 2.0 * base
+    _f, P, pc = solve_and_check(loop_data(p.ss), np.array([top * k]), [np.array([w])])
+    assert pc.passed
+    _assert_runs_decay(p.ss, Controller("higs", (top * k,), (w,)), P)
 
 
 def test_omega_range_end_points_and_cli(tmp_path):
