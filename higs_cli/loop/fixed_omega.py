@@ -214,6 +214,9 @@ class FixedOmegaCertificate:
                 "reason": self.reason}
 
 
+REFINE = 5  # bisection steps above the largest certified scale (points checked; no claim between them)
+
+
 def solve_and_check(data: LoopData, k_h: np.ndarray, omegas: list[np.ndarray]):
     """(FixedSolve, P in plant coordinates or None, its PlantCheck or None) for one gain."""
     fs = solve(data, k_h, omegas)
@@ -234,13 +237,21 @@ def certify_fixed_omega(data: LoopData, k_h: np.ndarray, omega_lo: np.ndarray, o
     fs, P, pc = solve_and_check(data, k_h, omegas)
     ok = pc is not None and pc.passed
     certified, checked = [1.0] if ok else [], [1.0]
-    for s in scales:
-        if s == 1.0:
-            continue
+    def test(s: float) -> None:
         checked.append(float(s))
         _f, _P, pcs = solve_and_check(data, s * k_h, omegas)
         if pcs is not None and pcs.passed:
             certified.append(float(s))
+
+    for s in scales:
+        if s != 1.0:
+            test(s)
+    for _ in range(REFINE if certified else 0):  # between the largest certified and the next refused scale
+        top = max(certified)
+        above = [s for s in checked if s > top]
+        if not above:
+            break
+        test(0.5 * (top + min(above)))
     if ok:
         verdict, reason = "certified", ""
     elif pc is not None:

@@ -87,7 +87,7 @@ def _assert_runs_decay(ss, ctrl, P):
 
 def test_designed_controller_fixed_omega_doubles_the_certified_scale():
     """The controller `higs design` delivers for noncollocated_chain2 (k_h = 32.76, omega_h = 2360 rad/s):
-    the omega_h-free range ends at 1.008 x K_h, the fixed-omega_h certificate holds at 2.016 x K_h (it is
+    the omega_h-free range ends at 1.008 x K_h, the fixed-omega_h certificate holds at 2.24 x K_h (it is
     refused at 3.02 x: the issue's 3 x is not reached), and the exact simulation confirms the loop at
     that scale."""
     p, _G0 = _chain()
