@@ -34,6 +34,7 @@ class LoopVerdict(_Word):
 
     CERTIFIED = "certified"
     CERTIFIED_ON_MEASURED_BAND = "certified_on_measured_band"  # FRD-only plant: the frequency condition on the data
+    UNDECIDED = "undecided"  # holds in modal coordinates only: the re-check in the plant's coordinates failed
     NOT_CERTIFIED = "not_certified"
 
 

@@ -67,6 +67,9 @@ class LoopCertificate:
     saturation: str = ""
     notes: tuple[str, ...] = ()
     storage: Any = None  # the certificate's W, see higs_cli.loop.storage (not serialized)
+    plant_check: Any = None  # higs_cli.loop.recheck.PlantCheck of the published certificate (None: none)
+    gain_scales_checked: tuple[float, ...] = ()  # every scale whose full certificate was built and re-checked
+    fixed_omega_h: Any = None  # higs_cli.loop.fixed_omega.FixedOmegaCertificate when asked for
 
     @property
     def certified(self) -> bool:
@@ -84,6 +87,8 @@ class LoopCertificate:
             "checks": [c.to_dict() for c in self.checks],
             "P_min_eig": self.P_min_eig,
             "decrease_max_eig": self.decrease_max_eig,
+            "plant_coordinates": None if self.plant_check is None else self.plant_check.to_dict(),
+            "fixed_omega_h": None if self.fixed_omega_h is None else self.fixed_omega_h.to_dict(),
         }
 
     def run_note(self, traj: Any, **kw: Any) -> str:
@@ -101,4 +106,5 @@ class LoopCertificate:
             "bands": [b.to_dict() for b in self.bands], "multipliers_all": self.multipliers_all,
             "sample_rate_hz": self.sample_rate_hz, "delay_samples": self.delay_samples,
             "saturation": self.saturation, "notes": list(self.notes),
+            "gain_scales_checked": list(self.gain_scales_checked),
         }

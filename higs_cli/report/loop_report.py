@@ -94,6 +94,18 @@ def _markdown(res: LoopCertificate, images: list[Path]) -> str:
         lines += [f"SPR margin min lambda\\_min He Z = {res.spr_margin:.6g} at {res.spr_margin_at_rad_s} rad/s", ""]
     if res.certified_gain_scale is not None:
         lines += [f"Certified gain range: c K\\_h for 0 < c <= {res.certified_gain_scale:.6g}", ""]
+    if res.plant_check is not None:
+        pc = res.plant_check
+        lines += [f"Re-check in the plant's coordinates (diagonally scaled, {pc.precision}): decrease LMI max eig "
+                  f"{pc.decrease_max_eig:.3g}, positivity LMI min eig {pc.positivity_min_eig:.3g} "
+                  f"({'pass' if pc.passed else 'FAIL'})", ""]
+    lines += [f"Note: {n}" for n in res.notes] + ([""] if res.notes else [])
+    fx = res.fixed_omega_h
+    if fx is not None:
+        lines += [f"Certificate for omega_h in {list(fx.omega_h_lo)}..{list(fx.omega_h_hi)} rad/s: **`{fx.verdict}`**, "
+                  f"certified at the scales {[round(c, 6) for c in fx.scales_certified]} of K_h (checked: "
+                  f"{[round(c, 6) for c in fx.scales_checked]}; no claim between them)"
+                  + (f"; {fx.reason}" if fx.reason else ""), ""]
     if res.saturation:
         lines += [f"Saturation: {md_text(res.saturation)}", ""]
     rows = []

@@ -21,7 +21,7 @@ from higs_cli.loop.multipliers import _search_mimo
 from higs_cli.loop.problem import loop_data
 from higs_cli.loop.spr import decide
 from higs_cli.plant import FrequencyData, Plant, StateSpace
-from tests.loop.oracle import he_z_min_eig
+from tests.loop.oracle import certificate_definite, he_z_min_eig
 
 
 def _siso(num_velocity: bool = False, sign: float = 1.0) -> StateSpace:
@@ -40,6 +40,14 @@ def _ctrl(k) -> Controller:
     return Controller("higs" if len(k) == 1 else "multi_higs", k, tuple(1.0 for _ in k))
 
 
+def _rechecked(res, ss) -> bool:
+    """The published certificate passed its plant-coordinates re-check (JSON margin present, negative
+    decrease, positive positivity) and the independent 40-digit Cholesky of both LMIs."""
+    pc = res.to_dict()["plant_coordinates"]
+    return (pc is not None and pc["passed"] and pc["decrease_max_eig"] < 0 < pc["positivity_min_eig"]
+            and certificate_definite(res, ss) == (True, True))
+
+
 def _dense(A):
     """A dense log grid over the plant's span, independent of the package's grids."""
     mags = np.abs(np.linalg.eigvals(A))
@@ -52,6 +60,7 @@ def test_position_output_certified_below_one(k, ok):
     assert (res.verdict == "certified") is ok
     if ok:  # the returned multipliers pass an independent dense sweep, both ends included
         ss = _siso()
+        assert _rechecked(res, ss)
         lam = he_z_min_eig(ss.A, ss.B, ss.C, [k], res.tau, res.nu, np.append(_dense(ss.A), [0.0, np.inf]))
         assert lam.min() > 0
 
@@ -96,6 +105,7 @@ def test_mems_paper_controller_certified_continuous(mems_plant, paper_controller
     assert res.verdict == "certified"
     assert all(c.passed for c in res.checks)
     assert res.decrease_max_eig < 0 < res.P_min_eig
+    assert _rechecked(res, mems_plant.ss)
     ss = mems_plant.ss  # independent dense sweep of He Z with the reported multipliers
     w = np.append(_dense(ss.A), [0.0, np.inf])
     assert he_z_min_eig(ss.A, ss.B, ss.C, paper_controller.k_h, res.tau, res.nu, w).min() > 0
@@ -112,6 +122,7 @@ def test_mems_paper_controller_certified_sampled(mems_plant, paper_controller, d
     assert res.verdict == "certified", res.reason
     assert res.delay_samples == delay and res.sample_rate_hz == 80000
     assert res.decrease_max_eig < 0 < res.P_min_eig
+    assert _rechecked(res, mems_plant.ss)
 
 
 @pytest.mark.parametrize("engine", ["continuous", "discrete"])
@@ -142,7 +153,8 @@ def test_certified_gain_range_confirmed_by_dense_sweep(name):
     assert c is not None and c > 0
     # at the certified end of the range the certificate holds, and its multipliers survive a dense sweep
     end = certify_loop(p, _ctrl(c * k), engine="continuous", gain_range=False)
-    assert end.verdict == "certified"
+    assert end.verdict == "certified" and _rechecked(end, ss)
+    assert res.verdict != "certified" or _rechecked(res, ss)
     lam = he_z_min_eig(ss.A, ss.B, ss.C, [c * k], end.tau, end.nu, np.append(_dense(ss.A), [0.0, np.inf]))
     assert lam.min() > 0
     # and the range stops below the gain-mode instability
@@ -156,11 +168,19 @@ def test_large_modal_grid_alone_is_refuted_at_099_of_ni_bound():
     G0s = 0.5 * (d.G0 + d.G0.T)
     k = np.full(4, 0.99 / np.max(np.linalg.eigvalsh(G0s)))
     coarse = np.logspace(np.log10(np.abs(d.poles_hat).min()) - 1, 1, 25)  # a grid that misses the modes
-    g = _search_mimo(d, k, coarse, 1e5)  # multipliers that are optimal for that grid
+    g = _search_mimo(d, k, coarse, 1e5)  # the solver finds multipliers that are positive on that grid
+    assert g.t_grid > 0
+    # Which grid-optimal multipliers the solver returns depends on the CPU's BLAS (on AVX2 they happen
+    # to survive the dense sweep), so the refuted case is fixed numbers: the grid optimum of one
+    # machine, rounded. The oracle shows them positive on the grid (0, inf included) and negative
+    # in between, both by about 3e-4, far above any round-off
+    tau = np.array([0.03, 0.029, 0.023, 0.028])
+    nu_hat = np.array([49024.317, 49507.095, 47615.47, 49378.393])
     ss = p.ss
-    lam = he_z_min_eig(ss.A, ss.B, ss.C, k, g.tau, g.nu_hat / d.w0, _dense(ss.A)[::10])
-    assert g.t_grid > 0 and lam.min() < 0  # the grid "certifies", the dense sweep refutes
-    assert not decide(d, k, g.tau, g.nu_hat).spr  # and so does the exact test
+    on_grid = he_z_min_eig(ss.A, ss.B, ss.C, k, tau, nu_hat / d.w0, np.append(coarse * d.w0, [0.0, np.inf]))
+    lam = he_z_min_eig(ss.A, ss.B, ss.C, k, tau, nu_hat / d.w0, _dense(ss.A)[::10])
+    assert on_grid.min() > 1e-4 and lam.min() < -1e-4  # the grid "certifies", the dense sweep refutes
+    assert not decide(d, k, tau, nu_hat).spr  # and so does the exact test
     out = multipliers_spr(d, k, coarse)  # cutting planes from that grid end with verified multipliers
     if out.spr_ok:
         lam = he_z_min_eig(ss.A, ss.B, ss.C, k, out.grid.tau, out.grid.nu_hat / d.w0, _dense(ss.A)[::10])
@@ -210,6 +230,7 @@ def test_solver_failure_is_never_read_as_infeasible():
     out = certify_continuous(d, np.array([0.8 / G0]))
     assert out.grid.status == "exact"
     assert out.certified
+    assert _rechecked(certify_loop(_plant(ss), _ctrl(0.8 / G0), engine="continuous", gain_range=False), ss)
 
 
 def test_exact_zero_cb_does_not_cap_q():
@@ -224,5 +245,6 @@ def test_exact_zero_cb_does_not_cap_q():
     assert (C @ B)[0, 0] == 0.0
     res = certify_loop(_plant(ss), _ctrl(k), engine="continuous", gain_range=False)
     assert res.verdict == "certified", res.reason
+    assert _rechecked(res, ss)
     lam = he_z_min_eig(A, B, C, [k], res.tau, res.nu, np.append(_dense(A), [0.0, np.inf]))
     assert lam.min() > 0
