@@ -1,8 +1,9 @@
 """What the generated code needs, validated: the controller (:class:`ControllerSpec`) and, for the
 loop test harness, the exact ZOH plant and the scenario's input sequence (:class:`LoopSpec`).
 
-Every number here is the very double the discrete engine uses (``Tom = T * omega_h`` computed once
-in double, ``Ad, Bd`` from :func:`higs_cli.lti.zoh`, ``w`` from the scenario at the sample instants).
+Every number here is the very double the discrete engine uses: ``t_omega_h = T * omega_h`` and
+``Ad, Bd`` from :mod:`higs_cli.sim.sampled` (the one place they are formed), ``w`` from the scenario
+at the sample instants.
 """
 
 from __future__ import annotations
@@ -79,8 +80,9 @@ def controller_spec(ctrl: Controller, implementation: Implementation, *, prefix:
     bad = ctrl.cascade_violations()
     if bad:
         raise InputError(source, "controller.omega_h", f"cascade NNI condition violated: {bad[0]}")
-    T = 1.0 / fs
-    tom = tuple(float(v) for v in T * np.asarray(ctrl.omega_h, float))
+    from higs_cli.sim.sampled import t_omega_h
+
+    tom = tuple(float(v) for v in t_omega_h(fs, ctrl.omega_h))
     nch = ctrl.n_channels
     limit = None
     if implementation.output_limit is not None:
@@ -114,7 +116,7 @@ class LoopSpec:
     seg_start: tuple[int, ...]      # w is constant from sample seg_start[j] on ...
     seg_w: np.ndarray               # ... at the row seg_w[j] (one column per plant input)
     n_samples: int
-    pairwise: bool                  # the engine's size-specialized 4x2x2 kernel (pairwise sums)
+    pairwise: bool                  # the engine's pairwise sums (every shape: higs_cli.sim.kernels)
     plant_name: str
     plant_source: str
     plant_sha256: str
@@ -132,8 +134,7 @@ class LoopSpec:
 def loop_spec(plant: Plant, spec: ControllerSpec, scenario: Scenario, *, sha256: str = "") -> LoopSpec:
     """The harness loop for ``plant`` and ``scenario`` with the numbers the discrete engine uses."""
     from higs_cli.io.names import comment_text  # the names go into C comments and the README
-    from higs_cli.lti import zoh
-    from higs_cli.sim.discrete import sample_times
+    from higs_cli.sim.sampled import sample_times, zoh_matrices
 
     src = plant.source_file or plant.name
     ss = plant.ss
@@ -144,13 +145,12 @@ def loop_spec(plant: Plant, spec: ControllerSpec, scenario: Scenario, *, sha256:
     if ss.n_inputs != spec.n_channels or ss.n_outputs != spec.n_channels:
         raise InputError(spec.source, "controller.k_h", f"does not fit a plant with {ss.n_outputs} outputs x "
                          f"{ss.n_inputs} inputs")
-    Ad, Bd = zoh(ss, 1.0 / spec.sample_rate_hz)
+    Ad, Bd = zoh_matrices(ss, spec.sample_rate_hz)
     t = sample_times(scenario, spec.sample_rate_hz)
     w = np.ascontiguousarray(scenario.input_at(t, ss.n_inputs), dtype=float)
     change = np.flatnonzero(np.any(w[1:] != w[:-1], axis=1)) + 1
     starts = (0, *map(int, change))
-    pairwise = spec.type != "cascade_higs" and (ss.n_states, ss.n_inputs, ss.n_outputs) == (4, 2, 2) \
-        and spec.delay_samples == 0
+    pairwise = True   # the engine sums in pairs for every plant shape (higs_cli.sim.kernels)
     return LoopSpec(Ad=np.asarray(Ad, float), Bd=np.asarray(Bd, float), C=np.asarray(ss.C, float),
                     seg_start=starts, seg_w=w[list(starts)], n_samples=int(t.size), pairwise=pairwise,
                     plant_name=comment_text(plant.name), plant_source=comment_text(src), plant_sha256=sha256, scenario=scenario.to_dict())

@@ -1,10 +1,16 @@
 """Parameter sweeps: thousands of sampled HIGS runs on one plant, metrics only.
 
-``sweep`` is what ``higs design`` calls for its omega_h sweep. It runs the same loop as
-:func:`higs_cli.sim.discrete.simulate_discrete` (same equations) in the parallel batch kernel of
-:mod:`higs_cli.sim.kernels_batch` and computes the metrics of :mod:`higs_cli.sim.metrics` on the
-fly against the analytic settled levels (the loop's DC steady state in gain mode), without
-storing trajectories. Memory is O(runs x segments x outputs).
+``sweep`` is what ``higs design`` calls for its omega_h sweep. It runs the loop of
+:func:`higs_cli.sim.discrete.simulate_discrete` (same arithmetic: each run's output is the single
+run's bit for bit) in the generic lock-step kernel :func:`higs_cli.sim.kernels.sweep_chunk` and
+computes the metrics of :mod:`higs_cli.sim.metrics` on the fly against the analytic settled levels
+(the loop's DC steady state in gain mode), without storing trajectories. Memory is
+O(runs x segments x outputs).
+
+Runs are grouped in chunks of ``lanes`` runs (:func:`lanes_for`); a chunk's runs advance in lock
+step with the lane index innermost, so the compiler vectorizes across runs (one run is a serial
+dependency chain; many independent runs are not). A thread pool spreads the chunks over the cores
+(the kernel releases the GIL).
 """
 
 from __future__ import annotations
@@ -19,6 +25,14 @@ from higs_cli.errors import ArgumentError, InputError
 from higs_cli.lti import dc_gain
 from higs_cli.plant import Implementation, StateSpace
 from higs_cli.sim.scenarios import Scenario
+
+LANES = 32          # lanes per chunk for large sweeps (wider amortizes the per-sample loop cost)
+LANES_SMALL = 8     # for sweeps of fewer than 4 * LANES runs (less padding)
+
+
+def lanes_for(runs: int) -> int:
+    """Chunk width for a sweep of ``runs`` runs."""
+    return LANES if runs >= 4 * LANES else LANES_SMALL
 
 
 @dataclass(frozen=True)
@@ -69,18 +83,20 @@ def settled_levels(G0: np.ndarray, ctrl_type: str | None, k_h: np.ndarray, w_seg
 
 
 def sweep(ss: StateSpace, ctrl_type: str, k_h: np.ndarray, omega_h: np.ndarray, scenario: Scenario,
-          implementation: Implementation, *, threads: int | None = None) -> SweepResult:
+          implementation: Implementation, *, threads: int | None = None,
+          accelerate: bool | None = None) -> SweepResult:
     """Run one sampled simulation per row of ``k_h``/``omega_h`` (shape (N, c)), in parallel.
 
     Parameters
     ----------
     ctrl_type : {"higs", "multi_higs", "cascade_higs"}
     threads : worker threads (default: all cores).
+    accelerate : None (the rule of :func:`higs_cli.sim.sampled.accelerated`), or force the
+        generated kernel (True) or the generic one (False); the results are the same bits.
     """
     from higs_cli.controller import Controller
-    from higs_cli.sim import kernels_batch as kb
-    from higs_cli.sim.discrete import loop_arrays
     from higs_cli.sim.metrics import edge_arrays, segment_inputs, segment_starts, truncated_last
+    from higs_cli.sim.sampled import sampled_loop, t_omega_h
 
     if ctrl_type not in ("higs", "multi_higs", "cascade_higs"):
         raise ArgumentError("ctrl_type", f"expected higs, multi_higs or cascade_higs, got {ctrl_type!r}")
@@ -93,15 +109,15 @@ def sweep(ss: StateSpace, ctrl_type: str, k_h: np.ndarray, omega_h: np.ndarray, 
     if np.any(~np.isfinite(k_h)) or np.any(k_h <= 0) or np.any(~np.isfinite(omega_h)) or np.any(omega_h < 0):
         raise InputError("sweep", "k_h/omega_h", "expected finite k_h > 0 and omega_h >= 0")
     ref = Controller(type=ctrl_type, k_h=tuple(k_h[0]), omega_h=tuple(omega_h[0]))
-    Ad, Bd, t, w, x0, ctype, _, _, delay, limit, ybound = loop_arrays(ss, ref, scenario, implementation)
-    T = 1.0 / implementation.sample_rate_hz
+    loop = sampled_loop(ss, ref, scenario, implementation)
+    w, T, limit = loop.w, loop.T, loop.limit
     R, c = k_h.shape
     p = ss.n_outputs
     G0 = dc_gain(ss)
     seg = segment_starts(w, scenario)
     w_seg = segment_inputs(w, seg)
     S = seg.size - 1
-    lanes = kb.lanes_for(R)
+    lanes = lanes_for(R)
     Rp = -(-R // lanes) * lanes
     pad = np.r_[np.arange(R), np.full(Rp - R, R - 1)].astype(np.int64)
     lev = np.zeros((Rp, S, p))
@@ -117,16 +133,13 @@ def sweep(ss: StateSpace, ctrl_type: str, k_h: np.ndarray, omega_h: np.ndarray, 
                 cache[key] = (L,) + edge_arrays(L, scenario, skip_last=skip)
             lev[r], band[r], sgn[r] = cache[key]
         lev[R:], band[R:], sgn[R:] = lev[R - 1], band[R - 1], sgn[R - 1]
-    bw = np.ascontiguousarray(w @ Bd.T)
-    K = np.ascontiguousarray(k_h[pad])
-    TOm = np.ascontiguousarray(T * omega_h[pad])
+    K = k_h[pad]
+    TOM = t_omega_h(implementation.sample_rate_hz, omega_h[pad])
     o = {name: np.zeros((Rp, p)) for name in ("settle", "over", "iae", "peak")}
     o_div = np.zeros(Rp, np.bool_)
     o_settled = np.ones((Rp, p), np.bool_)
     n_threads = (os.cpu_count() or 1) if threads is None else max(1, int(threads))
-    C = np.ascontiguousarray(ss.C, float)
-    kb.run_sweep(Ad, Bd, C, bw, ctype, K, TOm, delay, limit, x0, seg, lev, band, sgn, ybound, T,
-                 o["settle"], o["over"], o["iae"], o["peak"], o_div, o_settled, lanes, n_threads)
+    run_chunks(loop, K, TOM, seg, lev, band, sgn, o, o_div, o_settled, lanes, n_threads, accelerate)
     div = o_div[:R]
     measured = band[:R].max(axis=1) >= 0  # (R, p): some edge measured
     def clean(a, mask=None):
@@ -138,4 +151,47 @@ def sweep(ss: StateSpace, ctrl_type: str, k_h: np.ndarray, omega_h: np.ndarray, 
     return SweepResult(k_h=k_h, omega_h=omega_h, settling_time_s=clean(o["settle"], measured),
                        overshoot_pct=clean(o["over"], measured), iae=clean(o["iae"]), peak=clean(o["peak"]),
                        diverged=div.copy(), settled=o_settled[:R] & measured & ~div[:, None],
-                       steps=int(t.size), sample_rate_hz=float(implementation.sample_rate_hz))
+                       steps=loop.samples, sample_rate_hz=float(implementation.sample_rate_hz))
+
+
+def run_chunks(loop, K, TOM, seg, lev, band, sgn, o, o_div, o_settled, lanes: int, threads: int,
+               accelerate: bool | None = None) -> None:
+    """All runs of a sweep: K, TOM (R, c); lev, band, sgn (R, S, p); R a multiple of ``lanes``;
+    outputs written into ``o`` (settle, over, iae, peak: (R, p)), ``o_div``, ``o_settled``.
+
+    ``accelerate``: None applies :func:`higs_cli.sim.sampled.accelerated`, True/False force the
+    generated kernel of :mod:`higs_cli.sim.codegen_sweep` or the generic one (the same bits).
+    The chunk kernels release the GIL (``nogil``), so a plain thread pool spreads the chunks over
+    the cores.
+    """
+    from concurrent.futures import ThreadPoolExecutor
+
+    from higs_cli.sim.sampled import ACCELERATE_MAX_STATES, accelerated
+
+    n, m, p, _ = loop.shape
+    if (accelerated(loop, K.shape[0]) if accelerate is None else accelerate) and n <= ACCELERATE_MAX_STATES:
+        from higs_cli.sim.codegen_sweep import chunk_kernel
+
+        sweep_chunk = chunk_kernel(n, m, p, loop.ctype, loop.delay, lanes)
+    else:
+        from higs_cli.sim.kernels import sweep_chunk
+
+    def lanes_first(a, r0, r1):
+        return np.ascontiguousarray(np.moveaxis(a[r0:r1], 0, -1))
+
+    def chunk(ch):
+        r0, r1 = ch * lanes, (ch + 1) * lanes
+        sweep_chunk(loop.Ad, loop.Bd, loop.C, loop.w, loop.ctype, loop.delay, lanes_first(K, r0, r1),
+                    lanes_first(TOM, r0, r1), loop.limit, loop.x0, seg, lanes_first(lev, r0, r1),
+                    lanes_first(band, r0, r1), lanes_first(sgn, r0, r1), loop.ybound, loop.T,
+                    o["settle"][r0:r1], o["over"][r0:r1], o["iae"][r0:r1], o["peak"][r0:r1],
+                    o_div[r0:r1], o_settled[r0:r1])
+
+    nch = K.shape[0] // lanes
+    workers = max(1, min(int(threads), nch))
+    if workers == 1:
+        for ch in range(nch):
+            chunk(ch)
+        return
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        list(pool.map(chunk, range(nch)))

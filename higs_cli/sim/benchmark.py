@@ -1,22 +1,25 @@
 """Speed figures of the simulation engine (``higs bench``, ``benchmarks/bench_sim.py``).
 
-- ``single_steps_per_s``: one 1 s run of the MEMS loop at 80 kHz (80 001 samples), storing the
-  arrays ``simulate`` keeps (x, y, u, x_h, e, mode) into preallocated buffers, after compilation;
-  median of the kernel call: the kernel generated for the plant's shape
-  (:mod:`higs_cli.sim.codegen_single`; the loop kernel above 16 states), ``single_kernel`` names it.
-  ``single_yu_steps_per_s``: the same run storing only y and u (what a caller that looks at the
-  response asks for).
+Every figure is also given as a ratio to the yardstick :func:`higs_cli.sim.yardstick.reference_loop`
+(the loop of ``../shared/bench/refsim.py``: same loop, same plant, same 1 s run), timed in the
+same process, interleaved repeat by repeat, so machine speed and load cancel from the ratios.
+
+- ``single_steps_per_s``: one 1 s run of the loop (80 001 samples for MEMS at 80 kHz) on the back
+  end the engine picks for it (:func:`higs_cli.sim.sampled.accelerated`; ``single_kernel`` names
+  it), storing what ``simulate`` keeps (y, u, x_h, mode), into preallocated buffers, after
+  compilation; ``single_accelerated_steps_per_s``: the same run on the generated accelerator
+  (:mod:`higs_cli.sim.codegen_single`, forced; for plants of up to 16 states).
 - ``single_run_wall_s``: the same through :func:`simulate_discrete` (ZOH, arrays, Trajectory).
 - ``batch_sim_steps_per_s``: :func:`higs_cli.sim.batch.sweep` over 256 runs with omega_h spread
-  log-uniformly over 0.1x..10x the paper's, 1 s each, metrics on the fly; median over repeats.
+  log-uniformly over 0.1x..10x the controller's, 1 s each, metrics on the fly, on the back end the
+  rule picks; ``batch_accelerated_steps_per_s``: forced onto :mod:`higs_cli.sim.codegen_sweep`.
 - ``batch_peak_rss_mb``: peak resident memory of a fresh process that loads the plant and runs
   that sweep (so it counts the interpreter, numpy, scipy and numba too).
-- ``reference_generic_steps_per_s``: a plain generic numba loop of the same closed loop
-  (:mod:`higs_cli.sim.bench_kernels`), timed interleaved with the kernels: ``*_vs_reference`` ratios.
+- ``reference_generic_steps_per_s``: the yardstick; ``*_vs_reference`` ratios.
 - ``flops_per_step``, ``fma_peak_flops_per_s_per_thread`` (measured), ``*_fraction_of_fma_peak``.
 - ``python_control_steps_per_s``: the same sampled loop as a python-control discrete ``nlsys``
   over a short span, when ``control`` is installed (it is not a dependency).
-Timings depend on the machine and on its load: quote medians with the machine.
+Timings depend on the machine and on its load: quote the ratios, with the machine.
 """
 
 from __future__ import annotations
@@ -65,8 +68,11 @@ class BenchResult:
     batch_fraction_of_fma_peak: float | None = None
     single_fraction_of_fma_peak: float | None = None
     single_kernel: str = ""
-    single_yu_steps_per_s: float | None = None
-    single_yu_vs_reference: float | None = None
+    single_accelerated_steps_per_s: float | None = None
+    single_accelerated_vs_reference: float | None = None
+    batch_accelerated_steps_per_s: float | None = None
+    batch_accelerated_vs_reference: float | None = None
+    cpu_flags: str = ""
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -130,20 +136,22 @@ def _python_control_rate(ss, ctrl, imp, steps: int = 2000) -> float | None:
         import control as ct
     except ImportError:
         return None
-    from higs_cli.lti import zoh
+    from higs_cli.sim.kernels import integrate_project
+    from higs_cli.sim.sampled import sample_period, t_omega_h, zoh_matrices
 
-    T = 1.0 / imp.sample_rate_hz
-    Ad, Bd = zoh(ss, T)
+    T = sample_period(imp.sample_rate_hz)
+    Ad, Bd = zoh_matrices(ss, imp.sample_rate_hz)
     C = ss.C
-    k = np.asarray(ctrl.k_h)
-    Tom = T * np.asarray(ctrl.omega_h)
+    k = np.asarray(ctrl.k_h, float)
+    t_om = t_omega_h(imp.sample_rate_hz, ctrl.omega_h)
     n = ss.n_states
+    step = integrate_project.py_func   # the engine's step, interpreted (python-control calls back per sample)
 
     def upd(t, z, w, params):
         x, xh = z[:n], z[n:]
         xn = Ad @ x + Bd @ (xh + w)
-        b = k * (C @ xn)
-        return np.concatenate([xn, np.clip(xh + Tom * (C @ x), np.minimum(0, b), np.maximum(0, b))])
+        e, en = C @ x, C @ xn
+        return np.concatenate([xn, [step(xh[i], t_om[i], e[i], k[i] * en[i])[0] for i in range(len(k))]])
 
     def out(t, z, w, params):
         return C @ z[:n]
@@ -156,22 +164,28 @@ def _python_control_rate(ss, ctrl, imp, steps: int = 2000) -> float | None:
     return steps / (time.perf_counter() - t0)
 
 
-def _single_kernel(ss, ctrl, sc, imp, store=None):
-    """A closure running the single-run kernel into preallocated buffers, its sample count and
-    the reference loop's arguments (``store``: the arrays written, default those ``simulate`` keeps).
+def _single_kernel(ss, ctrl, sc, imp, accelerate=None):
+    """A closure running the single-run kernel into preallocated buffers (storing what
+    ``simulate`` keeps), its sample count and the loop."""
+    from higs_cli.sim.discrete import loop_runner
+    from higs_cli.sim.sampled import sampled_loop
 
-    Buffers are allocated once: the figure is the loop, not the page faults of fresh memory.
-    """
-    from higs_cli.sim.discrete import STORE_ALL, loop_arrays, loop_runner
+    loop = sampled_loop(ss, ctrl, sc, imp)
+    run, _ = loop_runner(loop, ("y", "u", "x_h", "mode"), accelerate=accelerate)
+    return run, loop.samples, loop
 
-    arrays = loop_arrays(ss, ctrl, sc, imp)
-    Ad, Bd, t, w, x0, ctype, k_h, Tom, delay, limit, ybound = arrays
-    # the generated kernel whatever the run's length (the engine picks it for long runs)
-    run, _ = loop_runner(ss, arrays, STORE_ALL if store is None else store, generated=True)
-    C = np.ascontiguousarray(ss.C)
-    bw = np.ascontiguousarray(w @ Bd.T)
-    ref = (Ad, Bd, C, bw, ctype, k_h, Tom, limit, x0)
-    return run, t.size, ref
+
+def _cpu_flags() -> str:
+    """The SIMD flags of this CPU that matter for the kernels (Linux), e.g. ``avx2 fma avx512f``."""
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.startswith("flags"):
+                    have = set(line.split(":", 1)[1].split())
+                    return " ".join(f for f in ("sse4_2", "avx", "avx2", "fma", "avx512f") if f in have)
+    except OSError:
+        pass
+    return ""
 
 
 def _child_rss(runs, plant_path, controller_path) -> float | None:
@@ -189,13 +203,13 @@ def run_benchmark(*, repeats: int = 7, runs: int = 256, measure_rss: bool = True
                   plant_path: str | None = None, controller_path: str | None = None) -> BenchResult:
     """Measure the figures listed in the module docstring (default loop: MEMS + paper controller).
 
-    The plain generic loop (:func:`higs_cli.sim.bench_kernels.reference_loop`) and the FMA peak are
-    timed interleaved with the kernels, repeat by repeat, so machine load hits all alike.
+    The yardstick and the FMA peak are timed interleaved with the kernels, repeat by repeat, so
+    machine load hits all alike.
     """
-    from higs_cli.sim import bench_kernels as bk
-    from higs_cli.sim import codegen_kernels as cg
+    from higs_cli.sim import yardstick as ys
     from higs_cli.sim.batch import sweep
     from higs_cli.sim.discrete import simulate_discrete
+    from higs_cli.sim.sampled import ACCELERATE_MAX_STATES, accelerated
     from higs_cli.sim.scenarios import Scenario
 
     say = progress or (lambda _m: None)
@@ -204,22 +218,27 @@ def run_benchmark(*, repeats: int = 7, runs: int = 256, measure_rss: bool = True
     sc = Scenario(kind="pulse", duration_s=1.0)
     say("compiling")
     simulate_discrete(ss, ctrl, sc, imp)
-    single, N, ref = _single_kernel(ss, ctrl, sc, imp)
-    single_yu = _single_kernel(ss, ctrl, sc, imp, ("y", "u"))[0]
-    single()
-    single_yu()
-    bk.reference_loop(*ref)
-    bk.fma_peak(1000, 1)
+    single, N, loop = _single_kernel(ss, ctrl, sc, imp)
+    can_accelerate = ss.n_states <= ACCELERATE_MAX_STATES
+    single_acc = _single_kernel(ss, ctrl, sc, imp, accelerate=True)[0] if can_accelerate else None
+    ref = ys.reference_args(loop.Ad, loop.Bd, loop.C, loop.k_h, loop.t_omega_h, N, imp.sample_rate_hz)
     args = sweep_args(runs, 1.0, plant_path, controller_path)
+    jobs = {"single": single, "ref": ref, "batch": lambda: sweep(*args, threads=threads),
+            "fma": lambda: ys.fma_peak(2_000_000, 1)}
+    if can_accelerate:
+        jobs["single_acc"] = single_acc
+        jobs["batch_acc"] = lambda: sweep(*args, threads=threads, accelerate=True)
+    for name, job in jobs.items():
+        job() if name != "fma" else ys.fma_peak(1000, 1)
     res = sweep(*args, threads=threads)
     say("timing")
-    times = {"single": [], "single_yu": [], "ref": [], "batch": [], "fma": []}
+    times: dict[str, list] = {k: [] for k in jobs}
     for _ in range(repeats):
-        times["single"].append(_median_time(single, 1))
-        times["single_yu"].append(_median_time(single_yu, 1))
-        times["ref"].append(_median_time(lambda: bk.reference_loop(*ref), 1))
-        times["batch"].append(_median_time(lambda: sweep(*args, threads=threads), 1))
-        times["fma"].append(bk.fma_peak(2_000_000, 1))
+        for name, job in jobs.items():
+            if name == "fma":
+                times[name].append(job())
+            else:
+                times[name].append(_median_time(job, 1))
     med = {k: float(np.median(v)) for k, v in times.items()}
     t_wall = _median_time(lambda: simulate_discrete(ss, ctrl, sc, imp), repeats)
     rss = None
@@ -230,39 +249,40 @@ def run_benchmark(*, repeats: int = 7, runs: int = 256, measure_rss: bool = True
     pc = _python_control_rate(ss, ctrl, imp)
     single_rate, ref_rate = N / med["single"], N / med["ref"]
     batch_rate = res.sim_steps / med["batch"]
+    single_acc_rate = N / med["single_acc"] if can_accelerate else None
+    batch_acc_rate = res.sim_steps / med["batch_acc"] if can_accelerate else None
     n_thr = int(threads or os.cpu_count() or 1)
     c = len(ctrl.k_h)
-    flops = bk.flops_per_step(ss.n_states, ss.n_inputs, ss.n_outputs, c)
+    flops = ys.flops_per_step(ss.n_states, ss.n_inputs, ss.n_outputs, c)
     peak = med["fma"]
     try:
         load = os.getloadavg()[0]
     except OSError:
         load = None
     ctype = {"higs": 1, "multi_higs": 1, "cascade_higs": 2}[ctrl.type]
-    blocked = " blocked" if cg.kernel_kind(ss.n_states) == "blocked" else ""
-    kern = (f"generated{blocked} n{ss.n_states} m{ss.n_inputs} p{ss.n_outputs} ctype{ctype} "
-            f"delay{int(imp.delay_samples or 0)}")
+    shape = f"n{ss.n_states} m{ss.n_inputs} p{ss.n_outputs} ctype{ctype} delay{int(imp.delay_samples or 0)}"
+
+    def kind(acc: bool) -> str:
+        return f"{'generated' if acc else 'generic'} {shape}"
+
     return BenchResult(
         single_steps_per_s=single_rate, single_run_wall_s=t_wall,
         batch_sim_steps_per_s=batch_rate, batch_runs=runs, batch_steps_per_run=res.steps,
         batch_threads=n_thr, batch_peak_rss_mb=rss,
         python_control_steps_per_s=pc, speedup_vs_python_control=(single_rate / pc if pc else None),
         repeats=repeats, cpu_count=os.cpu_count() or 1, load_average_1min=load,
-        targets={"single_steps_per_s": 1e8, "batch_sim_steps_per_s": 4e8, "batch_peak_rss_mb": 200.0,
-                 "single_vs_reference": 3.0, "batch_vs_reference": 8.0},
+        targets={"batch_peak_rss_mb": 200.0, "single_vs_reference": 3.0, "batch_vs_reference": 8.0,
+                 "single_accelerated_vs_reference": 3.0, "batch_accelerated_vs_reference": 8.0},
         plant=plant.name, controller=str(getattr(ctrl, "name", None) or controller_path or "mems_2dof_paper"),
-        states=ss.n_states, channels=ss.n_inputs, sweep_kernel=kern,
+        states=ss.n_states, channels=ss.n_inputs,
+        sweep_kernel=kind(can_accelerate and accelerated(loop, runs)),
         reference_generic_steps_per_s=ref_rate, single_vs_reference=single_rate / ref_rate,
         batch_vs_reference=batch_rate / ref_rate, flops_per_step=flops, fma_peak_flops_per_s_per_thread=peak,
         batch_fraction_of_fma_peak=batch_rate * flops / (peak * n_thr),
         single_fraction_of_fma_peak=single_rate * flops / peak,
-        single_kernel=_single_kernel_name(ss, ctype, int(imp.delay_samples or 0)),
-        single_yu_steps_per_s=N / med["single_yu"], single_yu_vs_reference=N / med["single_yu"] / ref_rate)
-
-
-def _single_kernel_name(ss, ctype: int, delay: int) -> str:
-    from higs_cli.sim import codegen_single as cs
-
-    if ss.n_states > cs.MAX_STATES:
-        return "loop kernel (loop_generic)"
-    return f"generated n{ss.n_states} m{ss.n_inputs} p{ss.n_outputs} ctype{ctype} delay{delay}"
+        single_kernel=kind(can_accelerate and accelerated(loop, 1)),
+        single_accelerated_steps_per_s=single_acc_rate,
+        single_accelerated_vs_reference=single_acc_rate / ref_rate if single_acc_rate else None,
+        batch_accelerated_steps_per_s=batch_acc_rate,
+        batch_accelerated_vs_reference=batch_acc_rate / ref_rate if batch_acc_rate else None,
+        cpu_flags=_cpu_flags())

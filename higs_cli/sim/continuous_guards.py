@@ -24,6 +24,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 from higs_cli.sim.continuous_model import LoopModel, ModeData, powers, taylor
+from higs_cli.sim.sampled import project
 from higs_cli.sim.trajectory import MODE_GAIN, MODE_INTEGRATOR
 
 REL_TOL = 1e-12          # round-off scale of a guard, relative to ||row||_1 ||v||_inf
@@ -133,7 +134,7 @@ def settle(model: LoopModel, t: float, v: np.ndarray, modes: list[int], fired: t
                     v[n + j] = k[j] * e
             else:
                 ke = k[j] * e
-                xh = min(max(v[n + j], min(0.0, ke)), max(0.0, ke))   # project onto the sector
+                xh = project(v[n + j], ke)   # onto the sector: the projection of the sampled step
                 v[n + j] = xh
                 on_boundary = abs(ke - xh) <= k[j] * tol_e + _tol(md.R[j], v, md)
                 if (on_boundary and not zero and t >= dwell_until[j]

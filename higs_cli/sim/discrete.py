@@ -21,146 +21,63 @@ from __future__ import annotations
 import numpy as np
 
 from higs_cli.controller import Controller
-from higs_cli.errors import ArgumentError, InputError
-from higs_cli.lti import dc_gain, zoh
+from higs_cli.errors import ArgumentError
 from higs_cli.plant import Implementation, StateSpace
+from higs_cli.sim.sampled import (  # noqa: F401 - re-exported names of the discrete engine
+    ACCELERATE_MAX_STATES,
+    CTYPE,
+    SampledLoop,
+    accelerated,
+    divergence_bound,
+    output_limits,
+    sample_times,
+    sampled_loop,
+)
 from higs_cli.sim.scenarios import Scenario
 from higs_cli.sim.trajectory import Trajectory
 
-CTYPE = {None: 0, "higs": 1, "multi_higs": 1, "cascade_higs": 2}
-
-
-def sample_times(scenario: Scenario, sample_rate_hz: float) -> np.ndarray:
-    """Sample instants ``k T`` in ``[0, duration]``."""
-    T = 1.0 / sample_rate_hz
-    N = int(np.floor(scenario.duration_s * sample_rate_hz * (1 + 1e-12))) + 1
-    return np.arange(N) * T
-
-
-def output_limits(implementation: Implementation, m: int, src: str = "implementation") -> np.ndarray:
-    """Per-channel controller output limit (inf where none)."""
-    lim = implementation.output_limit
-    if lim is None:
-        return np.full(m, np.inf)
-    if len(lim) == 1:
-        return np.full(m, float(lim[0]))
-    if len(lim) != m:
-        raise InputError(src, "implementation.output_limit", f"expected 1 or {m} values (one per channel), got {len(lim)}")
-    return np.asarray(lim, float)
-
-
-def divergence_bound(ss: StateSpace, w: np.ndarray, x0: np.ndarray) -> float:
-    """|y| beyond which a run counts as diverged: 1e8 times the expected output scale."""
-    wmax = float(np.max(np.abs(w), initial=0.0))
-    try:
-        g = float(np.max(np.abs(dc_gain(ss)), initial=0.0)) * ss.n_inputs
-    except np.linalg.LinAlgError:
-        g = float(np.linalg.norm(ss.C, 2) * np.linalg.norm(ss.B, 2) + np.linalg.norm(ss.D, 2))
-    scale = max(g * wmax, float(np.linalg.norm(ss.C, 2) * np.linalg.norm(x0)), float(np.linalg.norm(ss.D, 2)) * wmax)
-    return 1e300 if scale == 0.0 or not np.isfinite(scale) else 1e8 * scale
-
-
-def loop_arrays(ss: StateSpace, controller: Controller | None, scenario: Scenario,
-                implementation: Implementation, source: str = "plant"):
-    """Everything the kernels need, validated: (Ad, Bd, t, w, x0, ctype, k_h, Tom, delay, limit, ybound)."""
-    fs = implementation.sample_rate_hz
-    if fs is None or not fs > 0:
-        raise InputError("implementation", "sample_rate_hz", "needed by the discrete engine (a positive number, Hz)")
-    n, m, p = ss.n_states, ss.n_inputs, ss.n_outputs
-    T = 1.0 / fs
-    Ad, Bd = zoh(ss, T)
-    t = sample_times(scenario, fs)
-    w = np.ascontiguousarray(scenario.input_at(t, m), dtype=float)
-    x0 = np.zeros(n)
-    if scenario.x0 is not None:
-        if len(scenario.x0) != n:
-            raise ArgumentError("scenario.x0", f"expected {n} numbers (one per plant state), got {len(scenario.x0)}")
-        x0 = np.asarray(scenario.x0, float)
-    ctype = CTYPE[None if controller is None else controller.type]
-    if controller is None:
-        k_h = np.zeros(0)
-        Tom = np.zeros(0)
-    else:
-        if np.any(ss.D != 0):
-            raise InputError(source, "state_space.D", "the discrete HIGS loop needs D = 0 (a feedthrough makes "
-                             "e_{k+1} depend on u_{k+1} through the projection: an algebraic loop)")
-        need = (p if ctype == 1 else 1)
-        if p != m or (ctype == 1 and len(controller.k_h) != p) or (ctype == 2 and p != 1):
-            raise InputError("controller", "controller.k_h", f"does not fit a plant with {p} outputs x {m} inputs")
-        k_h = np.asarray(controller.k_h, float)
-        Tom = T * np.asarray(controller.omega_h, float)
-        assert k_h.size == (need if ctype == 1 else 2)
-    delay = int(implementation.delay_samples or 0)
-    limit = output_limits(implementation, m)
-    ybound = divergence_bound(ss, w, x0)
-    return Ad, Bd, t, w, x0, ctype, k_h, Tom, delay, limit, ybound
-
-
 STORE_ALL = ("x", "y", "u", "x_h", "e", "mode")   # the arrays of a Trajectory a run can store
-# A run with fewer multiply-adds than this (samples x n (n + m)) runs the precompiled hand-written
-# kernels: compiling a generated variant (seconds, once per machine and shape) would cost more
-# than it saves. Both give the same bits, so the choice changes only the speed.
-GENERATED_MIN_WORK = 1_000_000
 
 
-def loop_runner(ss: StateSpace, arrays, store=STORE_ALL, generated: bool | None = None):
-    """A closure running the loop into preallocated buffers, and the buffers.
+def loop_runner(loop: SampledLoop, store=STORE_ALL, accelerate: bool | None = None):
+    """A closure running ``loop`` into preallocated buffers, and the buffers.
 
-    ``arrays`` is what :func:`loop_arrays` returns; ``store`` names the arrays the caller needs
-    (a subset of :data:`STORE_ALL`). Plants of up to ``codegen_single.MAX_STATES`` states run a
-    kernel generated for their shape that writes only those (``generated=None``: when the run
-    has at least :data:`GENERATED_MIN_WORK` multiply-adds); other runs
-    :func:`higs_cli.sim.kernels.loop_n4m2` or :func:`~higs_cli.sim.kernels.loop_generic`, which write
-    everything. ``run()`` returns (samples, projections, diverged); the buffers are a dict of the
-    stored arrays (one row per sample).
+    ``store`` names the arrays the caller needs (a subset of :data:`STORE_ALL`); only those are
+    allocated and written (a multi-HIGS's ``e`` is its output ``y``: one buffer). ``accelerate``:
+    None applies the rule of :func:`higs_cli.sim.sampled.accelerated`; True/False force the back
+    end (tests, ``higs bench``; the same bits either way).
+    ``run()`` returns (samples, projections, diverged).
     """
-    from higs_cli.sim import codegen_single as cs
-    from higs_cli.sim import kernels
-
     bad = set(store) - set(STORE_ALL)
     if bad:
         raise ArgumentError("store", f"expected names among {', '.join(STORE_ALL)}, got {', '.join(sorted(bad))}")
-    Ad, Bd, t, w, x0, ctype, k_h, Tom, delay, limit, ybound = arrays
-    N, n, m, p, nh = t.size, ss.n_states, ss.n_inputs, ss.n_outputs, k_h.size
-    C = np.ascontiguousarray(ss.C, float)
-    D = np.ascontiguousarray(ss.D, float)
+    n, m, p, nh = loop.shape
+    N, ctype = loop.samples, loop.ctype
     asked = set(store) if nh else set(store) - {"x_h", "e", "mode"}
-    want = set(asked)
-    if generated is None:
-        generated = N * n * (n + m) >= GENERATED_MIN_WORK
-    hand = n > cs.MAX_STATES or not generated
-    if hand:
-        want |= {"x", "y", "u", "x_h", "e", "mode"} if nh else {"x", "y", "u"}
-    kern = {"x": "x" in want, "y": "y" in want or ("e" in want and ctype == 1), "u": "u" in want,
-            "h": bool(want & {"x_h", "mode"}), "e": "e" in want and ctype == 2}
+    want = {"x": "x" in asked, "y": "y" in asked or ("e" in asked and ctype == 1), "u": "u" in asked,
+            "h": bool(asked & {"x_h", "mode"}), "e": "e" in asked and ctype == 2}
     none = np.empty((0, 0))
-    X = np.empty((N, n)) if kern["x"] else none
-    Y = np.empty((N, p)) if kern["y"] else none
-    U = np.empty((N, m)) if kern["u"] else none
-    XH = np.empty((N, nh)) if kern["h"] else none
-    E = np.empty((N, nh)) if kern["e"] or hand else none
-    M = np.empty((N, nh), np.int8) if kern["h"] else np.empty((0, 0), np.int8)
-    if hand and ctype == 1 and (n, m, p) == (4, 2, 2) and delay == 0:
-        def run():
-            out = kernels.loop_n4m2(Ad, Bd, C, w, k_h, Tom, limit, x0, ybound, X, Y, U, XH, M)
-            E[:] = Y
-            return out
-    elif hand:
-        def run():
-            return kernels.loop_generic(Ad, Bd, C, D, w, ctype, k_h, Tom, delay, limit, x0, ybound,
-                                        X, Y, U, XH, E, M)
-    else:
-        pairwise = ctype == 1 and (n, m, p) == (4, 2, 2) and delay == 0   # loop_n4m2's sums
-        sat = ctype != 0 and bool(np.any(np.isfinite(limit)))
-        fn = cs.single_kernel(n, m, p, ctype, delay, pairwise, sat, tuple(k for k, v in kern.items() if v))
+    X = np.empty((N, n)) if want["x"] else none
+    Y = np.empty((N, p)) if want["y"] else none
+    U = np.empty((N, m)) if want["u"] else none
+    XH = np.empty((N, nh)) if want["h"] else none
+    E = np.empty((N, nh)) if want["e"] else none
+    M = np.empty((N, nh), np.int8) if want["h"] else np.empty((0, 0), np.int8)
+    if (accelerated(loop, 1) if accelerate is None else accelerate) and n <= ACCELERATE_MAX_STATES:
+        from higs_cli.sim import codegen_single as cs
 
-        def run():
-            return fn(Ad, Bd, C, D, w, k_h, Tom, limit, x0, ybound, X, Y, U, XH, E, M)
-    bufs = {"x": X, "y": Y, "u": U, "x_h": XH, "mode": M}
-    if "e" in want and ctype == 1 and not hand:
-        bufs["e"] = Y          # a multi-HIGS's input is the plant output (copied when returned)
-    elif "e" in want:
-        bufs["e"] = E
+        sat = ctype != 0 and bool(np.any(np.isfinite(loop.limit)))
+        fn = cs.single_kernel(n, m, p, ctype, loop.delay, sat, tuple(k for k, v in want.items() if v))
+    else:
+        from higs_cli.sim import kernels
+
+        fn = kernels.loop_generic
+
+    def run():
+        return fn(loop.Ad, loop.Bd, loop.C, loop.D, loop.w, ctype, loop.k_h, loop.t_omega_h, loop.delay,
+                  loop.limit, loop.x0, loop.ybound, X, Y, U, XH, E, M)
+
+    bufs = {"x": X, "y": Y, "u": U, "x_h": XH, "mode": M, "e": Y if ctype == 1 else E}
     return run, {k: v for k, v in bufs.items() if k in asked}
 
 
@@ -172,24 +89,21 @@ def simulate_discrete(ss: StateSpace, controller: Controller | None, scenario: S
     Returns a :class:`Trajectory` with one row per sample; on divergence it is cut at the
     first sample whose output exceeds the divergence bound and ``diverged`` is True.
     ``store`` names the arrays the caller needs (a subset of :data:`STORE_ALL`); the others are
-    ``None`` in the result (``t`` and ``w`` are always there; a generated kernel, see
-    :func:`loop_runner`, does not even write them).
+    ``None`` in the result (``t`` and ``w`` are always there; the kernels do not even write them).
+    A multi-HIGS's ``e`` is the very array ``y`` (its input is the plant output).
     An open loop has no HIGS: its ``x_h`` and ``e`` have zero columns and ``mode`` is ``None``.
     """
-    arrays = loop_arrays(ss, controller, scenario, implementation, source)
-    t, w, k_h = arrays[2], arrays[3], arrays[6]
-    nh = k_h.size
-    run, bufs = loop_runner(ss, arrays, store)
+    loop = sampled_loop(ss, controller, scenario, implementation, source)
+    nh = loop.k_h.size
+    run, bufs = loop_runner(loop, store)
     steps, events, diverged = run()
     s = slice(0, steps)
-    if "e" in bufs and bufs["e"] is bufs.get("y"):
-        bufs["e"] = bufs["e"].copy()
 
     def part(name):
         if not nh and name in ("x_h", "e"):
             return np.empty((steps, 0))
         return bufs[name][s] if name in bufs else None
 
-    return Trajectory(t=t[s], x=part("x"), y=part("y"), u=part("u"), w=w[s], x_h=part("x_h"), e=part("e"),
-                      mode=part("mode") if nh else None, engine="discrete", diverged=bool(diverged),
-                      events=int(events))
+    return Trajectory(t=loop.t[s], x=part("x"), y=part("y"), u=part("u"), w=loop.w[s], x_h=part("x_h"),
+                      e=part("e"), mode=part("mode") if nh else None, engine="discrete",
+                      diverged=bool(diverged), events=int(events))

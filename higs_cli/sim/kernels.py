@@ -1,74 +1,98 @@
-"""numba kernels of the sampled HIGS loop (module level, ``cache=True``).
+"""The generic back end of the sampled HIGS loop: one step rule, two kernels compiled once per install.
 
-One step of the loop, sample period ``T``, for sample ``k`` (see :mod:`higs_cli.sim.discrete`):
+One sample ``k`` of the loop, period ``T`` (see :mod:`higs_cli.sim.discrete`):
 
-    u_k     = sat(xh_{k-d}) + w_k                         (d = computation delay, samples)
-    x_{k+1} = Ad x_k + Bd u_k                              (exact ZOH plant)
-    e_{k+1} = C x_{k+1}
-    xh_{k+1} = clip(xh_k + T omega_h e_k, between 0 and k_h e_{k+1})   (integrate, then project)
+    u_k      = sat(xh_{k-d}) + w_k                       (d = computation delay, samples)
+    x_{k+1}  = Ad x_k + Bd u_k                            (exact ZOH plant)
+    y_{k+1}  = C x_{k+1}
+    xh_{k+1} = :func:`integrate_project` (xh_k, T omega_h, e_k, k_h e_{k+1})
 
 Cascade (SISO): e1 = y, e2 = x1 (output of H1), u = x2; each stage integrates then projects.
-``ctype``: 0 open loop (u = w, y = C x + D u), 1 single/multi HIGS (one per channel), 2 cascade.
 
-Subnormal numbers: a well-damped loop decays to 1e-300 within a second, and subnormal arithmetic
-is ~10x slower; every ``FLUSH_EVERY`` samples, state entries below ``tiny`` (1e-290 of the
-divergence bound, far below any round-off of the run) are set to 0.
+:func:`integrate_project` and :func:`saturate` are the ONE definition of the controller update in
+the engine (the generated accelerators of :mod:`higs_cli.sim.codegen_single` import them); the C
+emitter of ``higs codegen`` writes the same operations (docs/kernels.md):
 
-No fast-math at all (``FM = False``): with FMA contraction the plant update gave different last
-bits on CPUs with and without FMA hardware, and turning it off costs about 1 % (measured, see the
-benchmark notes). The projection is done with plain comparisons against the very product
-``k_h * e`` that the invariant check recomputes, so the sector holds exactly at every sample.
-
-The controller update has ONE operation order, shared with the C code of ``higs codegen``
-(docs/codegen.md), and is never contracted (:func:`_integrate_project` is compiled with
-``fastmath=False`` set explicitly, since numba lets a callee inherit an unset flag from its caller;
-then LLVM cannot fuse its multiply and add into an FMA even when inlined):
-
-    cand = xh + Tom * e_prev        (Tom = T * omega_h, rounded once, in Python)
-    b    = k_h * e                  (one rounded product)
-    lo = b if b < 0.0 else 0.0;  hi = b if b > 0.0 else 0.0     (Python min/max semantics)
+    cand = xh + t_omega_h * e_prev          (t_omega_h = T * omega_h, rounded once: higs_cli.sim.sampled)
+    b    = k_h * e                          (one rounded product)
+    lo = b if b < 0 else 0;  hi = b if b > 0 else 0                  (higs_cli.sim.sampled.project)
     xh   = hi if cand > hi else (lo if cand < lo else cand)
-    out  = sat(xh): t = -limit if -limit > xh else xh;  out = limit if limit < t else t
 
-each step rounded to double (IEEE 754, round to nearest). A C compiler gives the same bits with
-``-std=c11 -ffp-contract=off`` (GCC's default ``-ffp-contract=fast`` in GNU mode may fuse).
+Sums: products in pairs, ``(a0 x0 + a1 x1) + (a2 x2 + a3 x3) + ...``
+left to right, an odd last product alone, then ``Bd u`` the same way on the same chain. Short
+dependency chains, and the same order for every plant size (the C loop harness repeats it).
+
+Nothing is contracted to FMA (``fastmath=False`` everywhere): the same bits on every CPU.
+Every ``FLUSH_EVERY`` samples, states below ``tiny`` (1e-290 of the divergence bound, far below
+any round-off of the run) are set to 0: subnormal arithmetic is ~10x slower.
+
+Both kernels are compiled for one explicit signature each (``cache=True``): on the first import
+after install numba compiles them and writes its cache; every later process, and every plant
+size, loads that machine code (no compilation per plant shape).
 """
 
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import njit, types
 
-FM = False   # same bits on every CPU (see the module docstring)
+from higs_cli.sim import sampled
+
 FLUSH_EVERY = 32
 GAIN = 1
 INTEGRATOR = 0
+_opts = dict(cache=True, nogil=True, fastmath=False, error_model="numpy")
 
 
-@njit(cache=True, fastmath=FM)
-def _proj(cand, b):
-    """Clip ``cand`` to the interval between 0 and ``b``; returns (value, mode)."""
-    lo = min(0.0, b)
-    hi = max(0.0, b)
-    if cand > hi:
-        return hi, (GAIN if hi != 0.0 else INTEGRATOR)
-    if cand < lo:
-        return lo, (GAIN if lo != 0.0 else INTEGRATOR)
-    return cand, INTEGRATOR
+_project = njit(inline="always", fastmath=False)(sampled.project)
 
 
-@njit(cache=True, fastmath=False)  # set explicitly: an unset flag is inherited from the caller
-def _integrate_project(xh, tom, e_prev, b):
-    """Integrate then project, IEEE double without contraction (the order ``higs codegen`` emits)."""
-    return _proj(xh + tom * e_prev, b)
+@njit(inline="always", fastmath=False)
+def integrate_project(xh, t_omega_h, e_prev, b):
+    """Integrate, then project onto the interval between 0 and ``b`` (:func:`higs_cli.sim.sampled.project`):
+    (new state, projected onto a nonzero bound). The one definition of the HIGS update."""
+    cand = xh + t_omega_h * e_prev
+    v = _project(cand, b)
+    return v, (v != cand) & (v != 0.0)
 
 
-@njit(cache=True, fastmath=FM)
-def loop_generic(Ad, Bd, C, D, w, ctype, k_h, Tom, delay, limit, x0, ybound,
-                 X, Y, U, XH, E, M):
-    """Run the loop for ``w.shape[0]`` samples, writing every sample into X, Y, U, XH, E, M.
+@njit(inline="always", fastmath=False)
+def saturate(x, limit):
+    """Clip ``x`` to [-limit, limit]: t = -limit if -limit > x else x, then limit if limit < t else t."""
+    t = -limit if -limit > x else x
+    return limit if limit < t else t
 
-    ``Tom = T * omega_h``; ``limit`` is the per-channel controller output limit (inf = none).
+
+@njit(fastmath=False, cache=True)
+def _row_sum(M, i, v, s, first):
+    """``s`` plus row ``i`` of ``M`` times ``v`` in the pairwise order (``first``: no ``s``, the sum
+    starts with the first pair). For the initial outputs only: in the sample loops the same sums are
+    written out, since a call taking arrays there costs ~30x (measured; numba does not inline it well)."""
+    cols = M.shape[1]
+    j = 0
+    if first:
+        s = M[i, 0] * v[0] + M[i, 1] * v[1] if cols > 1 else M[i, 0] * v[0]
+        j = 2
+    for jj in range(j, cols - 1, 2):
+        s = s + (M[i, jj] * v[jj] + M[i, jj + 1] * v[jj + 1])
+    if cols % 2 == 1 and cols > j:
+        s = s + M[i, cols - 1] * v[cols - 1]
+    return s
+
+
+_M2 = types.float64[:, :]
+_V = types.float64[:]
+SINGLE_SIG = types.Tuple((types.int64, types.int64, types.boolean))(
+    _M2, _M2, _M2, _M2, _M2, types.int64, _V, _V, types.int64, _V, _V, types.float64,
+    _M2, _M2, _M2, _M2, _M2, types.int8[:, :])
+
+
+@njit([SINGLE_SIG], **_opts)
+def loop_generic(Ad, Bd, C, D, w, ctype, k_h, t_omega_h, delay, limit, x0, ybound, X, Y, U, XH, E, M):
+    """Run the loop for ``w.shape[0]`` samples (any plant size).
+
+    Stores sample ``k`` into each of X, Y, U, XH (with the mode in M) and E (the HIGS inputs) that
+    has rows; pass a 0 x 0 array for one not wanted.
     Returns (samples written, projections onto k_h e, diverged).
     """
     N = w.shape[0]
@@ -76,31 +100,26 @@ def loop_generic(Ad, Bd, C, D, w, ctype, k_h, Tom, delay, limit, x0, ybound,
     m = Bd.shape[1]
     p = C.shape[0]
     nh = k_h.size
+    sx, sy, su, sh, se = X.shape[0] > 0, Y.shape[0] > 0, U.shape[0] > 0, XH.shape[0] > 0, E.shape[0] > 0
     x = x0.copy()
     xn = np.empty(n)
     xh = np.zeros(nh)
-    e = np.zeros(nh)
     mode = np.zeros(nh, np.int8)
     ring = np.zeros((delay + 1, m))
     u = np.empty(m)
     y = np.empty(p)
     yn = np.empty(p)
+    wk = np.empty(m)
+    for i in range(m):
+        wk[i] = w[0, i]
     for i in range(p):
-        s = 0.0
-        for j in range(n):
-            s += C[i, j] * x[j]
+        y[i] = _row_sum(C, i, x, 0.0, True)
         if ctype == 0:
-            for j in range(m):
-                s += D[i, j] * w[0, j]
-        y[i] = s
-    if ctype == 1:
-        for i in range(nh):
-            e[i] = y[i]
-    elif ctype == 2:
-        e[0] = y[0]
-        e[1] = 0.0
+            y[i] = _row_sum(D, i, wk, y[i], False)
+    e1 = 0.0   # the cascade's second input (H1's output)
     events = 0
     tiny = 1e-290 * ybound if ybound < 1e200 else 0.0
+    slot = 0
     for k in range(N):
         if k % FLUSH_EVERY == 0:
             for i in range(n):
@@ -109,42 +128,63 @@ def loop_generic(Ad, Bd, C, D, w, ctype, k_h, Tom, delay, limit, x0, ybound,
             for i in range(nh):
                 if abs(xh[i]) < tiny:
                     xh[i] = 0.0
-        slot = k % (delay + 1)
+        rd = slot + 1 if slot < delay else 0   # the output of `delay` samples ago
         if ctype == 1:
             for i in range(m):
-                ring[slot, i] = min(max(xh[i], -limit[i]), limit[i])
+                ring[slot, i] = saturate(xh[i], limit[i])
         elif ctype == 2:
-            ring[slot, 0] = min(max(xh[1], -limit[0]), limit[0])
-        rd = (k + 1) % (delay + 1)
+            ring[slot, 0] = saturate(xh[1], limit[0])
         for i in range(m):
             u[i] = w[k, i] + (ring[rd, i] if ctype != 0 else 0.0)
-        for j in range(n):
-            X[k, j] = x[j]
-        for i in range(p):
-            Y[k, i] = y[i]
-        for i in range(m):
-            U[k, i] = u[i]
-        for i in range(nh):
-            XH[k, i] = xh[i]
-            E[k, i] = e[i]
-            M[k, i] = mode[i]
-        for i in range(n):
-            s = 0.0
+        slot = rd
+        if sx:
             for j in range(n):
-                s += Ad[i, j] * x[j]
-            for j in range(m):
-                s += Bd[i, j] * u[j]
+                X[k, j] = x[j]
+        if sy:
+            for i in range(p):
+                Y[k, i] = y[i]
+        if su:
+            for i in range(m):
+                U[k, i] = u[i]
+        if sh:
+            for i in range(nh):
+                XH[k, i] = xh[i]
+                M[k, i] = mode[i]
+        if se:
+            if ctype == 2:
+                E[k, 0] = y[0]
+                E[k, 1] = e1
+            else:
+                for i in range(nh):
+                    E[k, i] = y[i]
+        for i in range(n):   # the sums of the module docstring, written out (see _row_sum)
+            s = Ad[i, 0] * x[0] + Ad[i, 1] * x[1] if n > 1 else Ad[i, 0] * x[0]
+            for j in range(2, n - 1, 2):
+                s = s + (Ad[i, j] * x[j] + Ad[i, j + 1] * x[j + 1])
+            if n > 2 and n % 2 == 1:
+                s = s + Ad[i, n - 1] * x[n - 1]
+            for j in range(0, m - 1, 2):
+                s = s + (Bd[i, j] * u[j] + Bd[i, j + 1] * u[j + 1])
+            if m % 2 == 1:
+                s = s + Bd[i, m - 1] * u[m - 1]
             xn[i] = s
         for i in range(n):
             x[i] = xn[i]
         bad = False
+        if ctype == 0 and k + 1 < N:
+            for j in range(m):
+                wk[j] = w[k + 1, j]
         for i in range(p):
-            s = 0.0
-            for j in range(n):
-                s += C[i, j] * x[j]
+            s = C[i, 0] * x[0] + C[i, 1] * x[1] if n > 1 else C[i, 0] * x[0]
+            for j in range(2, n - 1, 2):
+                s = s + (C[i, j] * x[j] + C[i, j + 1] * x[j + 1])
+            if n > 2 and n % 2 == 1:
+                s = s + C[i, n - 1] * x[n - 1]
             if ctype == 0 and k + 1 < N:
-                for j in range(m):
-                    s += D[i, j] * w[k + 1, j]
+                for j in range(0, m - 1, 2):
+                    s = s + (D[i, j] * wk[j] + D[i, j + 1] * wk[j + 1])
+                if m % 2 == 1:
+                    s = s + D[i, m - 1] * wk[m - 1]
             yn[i] = s
             if not abs(s) <= ybound:  # also catches NaN
                 bad = True
@@ -152,90 +192,194 @@ def loop_generic(Ad, Bd, C, D, w, ctype, k_h, Tom, delay, limit, x0, ybound,
             return k + 1, events, True
         if ctype == 1:
             for i in range(nh):
-                v, md = _integrate_project(xh[i], Tom[i], e[i], k_h[i] * yn[i])
+                v, g = integrate_project(xh[i], t_omega_h[i], y[i], k_h[i] * yn[i])
                 xh[i] = v
-                mode[i] = md
-                events += md
-                e[i] = yn[i]
+                mode[i] = g
+                events += g
         elif ctype == 2:
-            v1, m1 = _integrate_project(xh[0], Tom[0], e[0], k_h[0] * yn[0])
-            v2, m2 = _integrate_project(xh[1], Tom[1], xh[0], k_h[1] * v1)
+            v1, g1 = integrate_project(xh[0], t_omega_h[0], y[0], k_h[0] * yn[0])
+            v2, g2 = integrate_project(xh[1], t_omega_h[1], xh[0], k_h[1] * v1)
             xh[0] = v1
             xh[1] = v2
-            mode[0] = m1
-            mode[1] = m2
-            events += m1 + m2
-            e[0] = yn[0]
-            e[1] = v1
+            mode[0] = g1
+            mode[1] = g2
+            events += g1 + g2
+            e1 = v1
         for i in range(p):
             y[i] = yn[i]
     return N, events, False
 
 
-@njit(cache=True, fastmath=FM)
-def loop_n4m2(Ad, Bd, C, w, k_h, Tom, limit, x0, ybound, X, Y, U, XH, M):
-    """Size-specialized multi-HIGS loop: 4 states, 2 inputs, 2 outputs, no delay.
+_M3 = types.float64[:, :, :]
+SWEEP_SIG = types.void(_M2, _M2, _M2, _M2, types.int64, types.int64, _M2, _M2, _V, _V, types.int64[:],
+                       _M3, _M3, _M3, types.float64, types.float64,
+                       _M2, _M2, _M2, _M2, types.boolean[:], types.boolean[:, :])
+ROWS = 4   # output rows per lane loop of the sweep's products (coefficients held in registers)
 
-    The loop of :func:`loop_generic` (ctype 1, delay 0) unrolled into scalars, with pairwise sums.
-    ``E`` equals ``Y`` for a multi-HIGS and is not written. The engine now runs the kernels of
-    :mod:`higs_cli.sim.codegen_single`, which repeat these operations (this one, and
-    :func:`loop_generic` for other shapes, are what the tests compare them with, bit for bit).
+
+@njit([SWEEP_SIG], **_opts)
+def sweep_chunk(Ad, Bd, C, w, ctype, delay, K, t_omega_h_lanes, limit, x0, seg, lev, band, sgn, ybound, T,
+                o_settle, o_over, o_iae, o_peak, o_div, o_settled):
+    """L runs of one loop in lock step (any plant size), metrics on the fly, nothing stored.
+
+    ``K``, ``t_omega_h_lanes``: (c, L) gains and T omega_h of the lanes; ``lev``/``band``/``sgn``: (S, p, L)
+    per segment (``seg``: S + 1 start indices); outputs per lane (L, p). ``sgn`` is
+    sign(step)/|step| * 100 (``sgn * (y - level)`` is the overshoot in %), 0 for a segment
+    without an edge; ``band < 0``: settling not measured.
+
+    Layout: one row of L lanes per state, input and output (structure of arrays, lane index
+    innermost), so every lane loop is a straight vector loop. The plant update is one product
+    ``[Ad Bd] [x; u]`` and the output ``C x``, each as tiles of ``ROWS`` rows by one pair of
+    columns per lane loop (the coefficients in registers): the pairwise sums of
+    :func:`loop_generic`, with an odd state or input count padded by a zero row, which adds an
+    exact 0 (it can turn a -0.0 sum into +0.0, which no metric can see). Each lane's y is the
+    single run's, so its metrics are those of the single run's samples.
     """
-    N = w.shape[0]
-    a00, a01, a02, a03 = Ad[0, 0], Ad[0, 1], Ad[0, 2], Ad[0, 3]
-    a10, a11, a12, a13 = Ad[1, 0], Ad[1, 1], Ad[1, 2], Ad[1, 3]
-    a20, a21, a22, a23 = Ad[2, 0], Ad[2, 1], Ad[2, 2], Ad[2, 3]
-    a30, a31, a32, a33 = Ad[3, 0], Ad[3, 1], Ad[3, 2], Ad[3, 3]
-    b00, b01, b10, b11 = Bd[0, 0], Bd[0, 1], Bd[1, 0], Bd[1, 1]
-    b20, b21, b30, b31 = Bd[2, 0], Bd[2, 1], Bd[3, 0], Bd[3, 1]
-    c00, c01, c02, c03 = C[0, 0], C[0, 1], C[0, 2], C[0, 3]
-    c10, c11, c12, c13 = C[1, 0], C[1, 1], C[1, 2], C[1, 3]
-    k0, k1 = k_h[0], k_h[1]
-    t0, t1 = Tom[0], Tom[1]
-    l0, l1 = limit[0], limit[1]
-    x_0, x_1, x_2, x_3 = x0[0], x0[1], x0[2], x0[3]
-    y0 = c00 * x_0 + c01 * x_1 + c02 * x_2 + c03 * x_3
-    y1 = c10 * x_0 + c11 * x_1 + c12 * x_2 + c13 * x_3
-    h0 = 0.0
-    h1 = 0.0
-    m0 = 0
-    m1 = 0
-    events = 0
+    L = K.shape[1]
+    n = Ad.shape[0]
+    m = Bd.shape[1]
+    p = C.shape[0]
+    c = K.shape[0]
+    ne, me = n + (n & 1), m + (m & 1)
+    nz = ne + me                      # rows of z = [x; 0; u; 0]
+    nb = -(-n // ROWS)                # row tiles of the plant update
+    pb = -(-p // ROWS)                # row tiles of the output
+    P = np.zeros((nb * ROWS, nz))     # [Ad 0 Bd 0], zero padded
+    for i in range(n):
+        for j in range(n):
+            P[i, j] = Ad[i, j]
+        for j in range(m):
+            P[i, ne + j] = Bd[i, j]
+    Q = np.zeros((pb * ROWS, ne))     # [C 0]
+    for i in range(p):
+        for j in range(n):
+            Q[i, j] = C[i, j]
+    z = np.zeros((nz, L))
+    xn = np.zeros((nb * ROWS, L))
+    y = np.zeros((pb * ROWS, L))
+    yn = np.zeros((pb * ROWS, L))
+    xh = np.zeros((c, L))
+    kh = np.empty((c, L))
+    t_omega_h = np.empty((c, L))
+    ring = np.zeros((delay + 1, m, L))
+    lv = np.empty((p, L))
+    bd = np.empty((p, L))
+    sg = np.empty((p, L))
+    last = np.empty((p, L))
+    iae = np.zeros((p, L))
+    peak = np.zeros((p, L))
+    over = np.zeros((p, L))
+    ok = np.ones(L)
+    settle = np.zeros((p, L))
+    settled = np.ones((p, L), np.bool_)
     tiny = 1e-290 * ybound if ybound < 1e200 else 0.0
-    for k in range(N):
-        if k % FLUSH_EVERY == 0:
-            x_0 = 0.0 if abs(x_0) < tiny else x_0
-            x_1 = 0.0 if abs(x_1) < tiny else x_1
-            x_2 = 0.0 if abs(x_2) < tiny else x_2
-            x_3 = 0.0 if abs(x_3) < tiny else x_3
-            h0 = 0.0 if abs(h0) < tiny else h0
-            h1 = 0.0 if abs(h1) < tiny else h1
-        u0 = w[k, 0] + min(max(h0, -l0), l0)
-        u1 = w[k, 1] + min(max(h1, -l1), l1)
-        X[k, 0] = x_0
-        X[k, 1] = x_1
-        X[k, 2] = x_2
-        X[k, 3] = x_3
-        Y[k, 0] = y0
-        Y[k, 1] = y1
-        U[k, 0] = u0
-        U[k, 1] = u1
-        XH[k, 0] = h0
-        XH[k, 1] = h1
-        M[k, 0] = m0
-        M[k, 1] = m1
-        n0 = (a00 * x_0 + a01 * x_1) + (a02 * x_2 + a03 * x_3) + (b00 * u0 + b01 * u1)
-        n1 = (a10 * x_0 + a11 * x_1) + (a12 * x_2 + a13 * x_3) + (b10 * u0 + b11 * u1)
-        n2 = (a20 * x_0 + a21 * x_1) + (a22 * x_2 + a23 * x_3) + (b20 * u0 + b21 * u1)
-        n3 = (a30 * x_0 + a31 * x_1) + (a32 * x_2 + a33 * x_3) + (b30 * u0 + b31 * u1)
-        x_0, x_1, x_2, x_3 = n0, n1, n2, n3
-        z0 = (c00 * x_0 + c01 * x_1) + (c02 * x_2 + c03 * x_3)
-        z1 = (c10 * x_0 + c11 * x_1) + (c12 * x_2 + c13 * x_3)
-        if not (abs(z0) <= ybound and abs(z1) <= ybound):
-            return k + 1, events, True
-        h0, m0 = _integrate_project(h0, t0, y0, k0 * z0)
-        h1, m1 = _integrate_project(h1, t1, y1, k1 * z1)
-        events += m0 + m1
-        y0 = z0
-        y1 = z1
-    return N, events, False
+    for i in range(c):
+        for l in range(L):
+            kh[i, l] = K[i, l]
+            t_omega_h[i, l] = t_omega_h_lanes[i, l]
+    for i in range(n):
+        for l in range(L):
+            z[i, l] = x0[i]
+    for i in range(p):
+        y0 = _row_sum(C, i, x0, 0.0, True)
+        for l in range(L):
+            y[i, l] = y0
+    slot = 0
+    for si in range(seg.size - 1):
+        k0 = seg[si]
+        k1 = seg[si + 1]
+        for i in range(p):
+            for l in range(L):
+                lv[i, l] = lev[si, i, l]
+                bd[i, l] = band[si, i, l]
+                sg[i, l] = sgn[si, i, l]
+                last[i, l] = k0 - 1.0
+        for k in range(k0, k1):
+            if k % FLUSH_EVERY == 0:
+                for i in range(n):
+                    for l in range(L):
+                        z[i, l] = 0.0 if abs(z[i, l]) < tiny else z[i, l]
+                for i in range(c):
+                    for l in range(L):
+                        xh[i, l] = 0.0 if abs(xh[i, l]) < tiny else xh[i, l]
+            kf = float(k)
+            for i in range(p):   # metrics of sample k
+                for l in range(L):
+                    yv = y[i, l]
+                    dev = yv - lv[i, l]
+                    a = abs(dev)
+                    iae[i, l] += a * T
+                    last[i, l] = kf if a > bd[i, l] else last[i, l]
+                    ov = sg[i, l] * dev
+                    over[i, l] = ov if ov > over[i, l] else over[i, l]
+                    pk = abs(yv)
+                    peak[i, l] = pk if pk > peak[i, l] else peak[i, l]
+                    ok[l] = ok[l] if pk <= ybound else 0.0
+            rd = slot + 1 if slot < delay else 0
+            for i in range(m):
+                src = i if ctype == 1 else 1
+                lim = limit[i]
+                wi = w[k, i]
+                for l in range(L):
+                    ring[slot, i, l] = saturate(xh[src, l], lim)
+                for l in range(L):
+                    z[ne + i, l] = wi + ring[rd, i, l]
+            slot = rd
+            for q in range(2):   # xn = P z, then yn = Q xn (z's x rows)
+                M = P if q == 0 else Q
+                src_rows = z if q == 0 else xn
+                out = xn if q == 0 else yn
+                for ib in range(nb if q == 0 else pb):
+                    r = ib * ROWS
+                    for j in range(0, M.shape[1], 2):
+                        f00, f01 = M[r, j], M[r, j + 1]
+                        f10, f11 = M[r + 1, j], M[r + 1, j + 1]
+                        f20, f21 = M[r + 2, j], M[r + 2, j + 1]
+                        f30, f31 = M[r + 3, j], M[r + 3, j + 1]
+                        if j == 0:
+                            for l in range(L):
+                                v0 = src_rows[0, l]
+                                v1 = src_rows[1, l]
+                                out[r, l] = f00 * v0 + f01 * v1
+                                out[r + 1, l] = f10 * v0 + f11 * v1
+                                out[r + 2, l] = f20 * v0 + f21 * v1
+                                out[r + 3, l] = f30 * v0 + f31 * v1
+                        else:
+                            for l in range(L):
+                                v0 = src_rows[j, l]
+                                v1 = src_rows[j + 1, l]
+                                out[r, l] = out[r, l] + (f00 * v0 + f01 * v1)
+                                out[r + 1, l] = out[r + 1, l] + (f10 * v0 + f11 * v1)
+                                out[r + 2, l] = out[r + 2, l] + (f20 * v0 + f21 * v1)
+                                out[r + 3, l] = out[r + 3, l] + (f30 * v0 + f31 * v1)
+            if ctype == 1:
+                for i in range(c):
+                    for l in range(L):
+                        xh[i, l] = integrate_project(xh[i, l], t_omega_h[i, l], y[i, l], kh[i, l] * yn[i, l])[0]
+            else:
+                for l in range(L):
+                    v1 = integrate_project(xh[0, l], t_omega_h[0, l], y[0, l], kh[0, l] * yn[0, l])[0]
+                    xh[1, l] = integrate_project(xh[1, l], t_omega_h[1, l], xh[0, l], kh[1, l] * v1)[0]
+                    xh[0, l] = v1
+            for i in range(n):
+                for l in range(L):
+                    z[i, l] = xn[i, l]
+            y, yn = yn, y
+        for i in range(p):
+            for l in range(L):
+                if bd[i, l] >= 0.0:
+                    st = (last[i, l] + 1.0 - k0) * T
+                    settle[i, l] = max(settle[i, l], st)
+                    if last[i, l] >= k1 - 1:
+                        settled[i, l] = False
+    for l in range(L):
+        good = ok[l] != 0.0
+        for i in range(p):
+            good = good and abs(y[i, l]) <= ybound
+        o_div[l] = not good
+        for i in range(p):
+            o_settle[l, i] = settle[i, l]
+            o_over[l, i] = over[i, l]
+            o_iae[l, i] = iae[i, l]
+            o_peak[l, i] = peak[i, l]
+            o_settled[l, i] = settled[i, l]

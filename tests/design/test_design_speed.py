@@ -1,6 +1,5 @@
 """Cold-start work of a design: one sweep kernel width per design, the robustness runs in one batch
-call with the numbers of separate calls, and a warm-up helper that compiles the kernels (the same
-specialisations) the design then runs."""
+call with the numbers of separate calls, and the hook before the first sweep run."""
 
 from __future__ import annotations
 
@@ -21,7 +20,7 @@ def bowl(k, w):
 
 
 def test_every_batch_call_of_a_design_runs_one_lane_width():
-    from higs_cli.sim.kernels_batch import lanes_for
+    from higs_cli.sim.batch import lanes_for
 
     calls: list = []
     sw.run_sweep(ctrl_type="multi_higs", gains_for=lambda f: np.array([f, f]),
@@ -71,103 +70,6 @@ def test_robustness_in_one_call_equals_separate_calls(ctype, c):
         assert (got["worst_score"] is None) == (want["worst_score"] is None)
         if want["worst_score"] is not None:
             assert got["worst_score"] == want["worst_score"]      # same arithmetic: bit for bit
-
-
-def test_spec_keeps_the_plant_bits(mems_plant):
-    import json
-
-    from higs_cli.design import warmup
-    from higs_cli.plant import Implementation
-
-    data = json.loads(json.dumps(warmup.spec(mems_plant.ss, "multi_higs", Implementation(sample_rate_hz=8e4), True)))
-    for k in "ABCD":
-        assert np.array_equal(np.asarray(data[k], float), getattr(mems_plant.ss, k))
-
-
-def test_no_helper_when_disabled_or_without_a_model(monkeypatch, mems_plant):
-    from higs_cli.design import DesignOptions, warmup
-
-    monkeypatch.setenv("HIGS_WARMUP", "0")
-    assert warmup.start_for_design(mems_plant, DesignOptions(), True) is None
-    monkeypatch.delenv("HIGS_WARMUP")
-    assert warmup.start_for_design(mems_plant, DesignOptions(omega_h=(6e3, 6e3)), True) is None  # no sweep
-    frd_only = SimpleNamespace(ss=None)
-    assert warmup.start_for_design(frd_only, DesignOptions(), True) is None
-    warmup.stop(None)
-    warmup.wait(None)
-
-
-_AFTER_HELPER = r"""
-import json, sys
-import numpy as np
-from numba.core import event
-from higs_cli.design import DesignOptions, warmup
-from higs_cli.design.compare import compare_designs
-from higs_cli.design.core import open_loop_metrics, resolve_scenario, sweep_implementation
-from higs_cli.design.sweep import CHUNK
-from higs_cli.io.files import load_controller, load_plant
-from higs_cli.sim.batch import sweep
-plant, ref = load_plant(sys.argv[1]), load_controller(sys.argv[2])
-opts = DesignOptions()
-sc, _ = resolve_scenario(plant, opts)
-imp, _ = sweep_implementation(plant, opts, sc.duration_s)
-cached = warmup.kernels_cached(plant.ss, "multi_higs", imp)
-open_loop_metrics(plant, sc, imp)                    # the design compiles this one itself
-short = sc.__class__(kind=sc.kind, duration_s=0.01, amplitude=sc.amplitude, frequency_hz=200.0)
-with event.install_recorder("numba:compile") as rec:
-    sweep(plant.ss, "multi_higs", np.full((CHUNK, 2), 0.6), np.full((CHUNK, 2), 6e3), short, imp)
-    ctrl = ref.__class__(type="multi_higs", k_h=(0.6, 0.6), omega_h=(6e3, 6e3), implementation=imp)
-    compare_designs(plant, ctrl, short, ref, "paper")
-names = sorted({str(getattr(e.data["dispatcher"], "py_func", "?")) for _, e in rec.buffer if e.is_start})
-print(json.dumps({"cached": cached, "compiled": names}))
-"""
-
-
-@pytest.mark.slow
-def test_after_the_helper_the_design_compiles_no_sweep_or_comparison_kernel(tmp_path, mems_plant):
-    """Fresh caches, the helper process, then a second process making the design's sweep and
-    comparison calls: numba compiles nothing there (it loads what the helper compiled)."""
-    import json
-    import os
-    import subprocess
-    import sys
-
-    from higs_cli.design import DesignOptions, warmup
-    from higs_cli.design.core import resolve_scenario, sweep_implementation
-    from tests.conftest import MEMS_FILE, PAPER_CTRL_FILE
-
-    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "numba"), HIGS_KERNEL_CACHE=str(tmp_path / "kern"))
-    opts = DesignOptions()
-    sc, _ = resolve_scenario(mems_plant, opts)
-    imp, _ = sweep_implementation(mems_plant, opts, sc.duration_s)
-    data = json.dumps(warmup.spec(mems_plant.ss, "multi_higs", imp, True))
-    subprocess.run([sys.executable, "-m", "higs_cli.design.warmup"], input=data.encode(), env=env, check=True,
-                   timeout=1800)
-    out = subprocess.run([sys.executable, "-c", _AFTER_HELPER, str(MEMS_FILE), str(PAPER_CTRL_FILE)], env=env,
-                         capture_output=True, text=True, timeout=1800)
-    assert out.returncode == 0, out.stderr[-2000:]
-    res = json.loads(out.stdout.strip().splitlines()[-1])
-    assert res["cached"] is True
-    assert res["compiled"] == []
-
-
-def test_wait_for_returns_on_the_stage_line_or_the_end():
-    import subprocess
-    import sys
-
-    from higs_cli.design import warmup
-
-    talk = subprocess.Popen([sys.executable, "-c", "import sys, time; print('other'); print('sweep', flush=True); "
-                             "sys.stdin.read()"], stdin=subprocess.PIPE, stdout=subprocess.PIPE)
-    try:
-        warmup.wait_for(talk, "sweep")
-        assert talk.poll() is None          # returned on the line, while the helper still runs
-    finally:
-        warmup.stop(talk)
-    assert talk.poll() is not None
-    mute = subprocess.Popen([sys.executable, "-c", "pass"], stdout=subprocess.PIPE)
-    warmup.wait_for(mute, "sweep")          # ended without the line: returns at its end
-    assert mute.wait() == 0
 
 
 def test_before_sweep_hook_runs_once_before_the_first_sweep_run(mems_plant):

@@ -29,7 +29,35 @@ def test_bench_fields(tmp_path):
     assert d["batch_vs_reference"] == d["batch_sim_steps_per_s"] / d["reference_generic_steps_per_s"]
     assert d["flops_per_step"] == 2 * 4 * (4 + 2) + 4 + 2 * 2 * 4 + 3 * 2
     assert d["fma_peak_flops_per_s_per_thread"] > 0 and d["batch_fraction_of_fma_peak"] > 0
-    assert d["sweep_kernel"].startswith("generated n4 m2 p2")
+    # a 1 s run and a 256-run sweep are below the accelerator's work threshold: the generic kernels
+    assert d["sweep_kernel"] == d["single_kernel"] == "generic n4 m2 p2 ctype1 delay0"
+    for key in ("single", "batch"):
+        acc = d[f"{key}_accelerated_steps_per_s"]
+        assert acc > 0 and d[f"{key}_accelerated_vs_reference"] == acc / d["reference_generic_steps_per_s"]
+        assert f"{key}_accelerated_vs_reference" in res.output
+
+
+def test_yardstick_is_the_refsim_loop():
+    """The yardstick's y against the same loop written with numpy (y_k = C x_k stored; x+ = Ad x +
+    Bd (xh + d_k); xh+ = clip(xh + T omega_h y_k, between 0 and k_h y_k))."""
+    from higs_cli.sim.yardstick import reference_loop
+
+    rng = np.random.default_rng(3)
+    n, m, N = 4, 2, 300
+    Ad = np.diag(rng.uniform(0.9, 0.99, n)) + 0.01 * rng.standard_normal((n, n))
+    Bd, C = rng.standard_normal((n, m)), rng.standard_normal((m, n))
+    k, tom = np.array([0.5, 0.6]), np.array([0.1, 0.2])
+    d = 0.1 * (np.arange(N)[:, None] % 40 < 20) * np.ones((1, m))
+    Y = np.empty((N, m))
+    reference_loop(Ad, Bd, C, k, tom, d, np.zeros(n), np.zeros(m), Y)
+    x, xh, ref = np.zeros(n), np.zeros(m), []
+    for j in range(N):
+        y = C @ x
+        ref.append(y)
+        x = Ad @ x + Bd @ (xh + d[j])
+        xh = np.clip(xh + tom * y, np.minimum(k * y, 0), np.maximum(k * y, 0))
+    np.testing.assert_allclose(Y, np.array(ref), rtol=1e-12, atol=1e-15)
+    assert np.abs(Y).max() > 1e-3
 
 
 def test_bench_plant_needs_controller():

@@ -1,4 +1,4 @@
-"""`higs bench`: speed figures of the simulation engine on the bundled MEMS loop."""
+"""`higs bench`: speed figures of the simulation engine against the refsim yardstick, in one run."""
 
 from __future__ import annotations
 
@@ -20,14 +20,18 @@ from higs_cli.cli.commands.common import (
 HELP = """Measure the simulation engine on the bundled MEMS plant with the paper's controller
 (or on --plant FILE with --controller CTRL).
 
-single_steps_per_s: one 1 s run at 80 kHz (after compilation); batch_sim_steps_per_s: 256 runs with
-omega_h spread over 0.1x..10x the paper's (numba parallel sweep, metrics on the fly);
-batch_peak_rss_mb: peak memory of a fresh process running that sweep; python-control's discrete
-nlsys on the same loop over a short span, when python-control is installed. Medians over
---repeats; figures depend on the machine and its load. reference_generic_steps_per_s: a plain,
-unspecialised numba loop of the same closed loop timed in the same run (the *_vs_reference ratios
-cancel machine speed and load); flops_per_step and the fraction of this machine's measured FMA
-throughput (one thread, times the sweep's threads) say how far the kernels are from the hardware.
+Every speed is also given as a ratio to reference_generic_steps_per_s, the yardstick: the plain
+generic numba loop of ../shared/bench/refsim.py on the same plant and the same 1 s run, timed in
+the same process (the *_vs_reference ratios cancel machine speed and load).
+single_steps_per_s: one 1 s run on the back end the engine picks for it (the generic kernel,
+compiled once per install, unless the run is very long); single_accelerated_steps_per_s: the same
+run on the kernel generated for the plant's shape (the same bits). batch_sim_steps_per_s: 256 runs
+with omega_h spread over 0.1x..10x the controller's, metrics on the fly, on the picked back end;
+batch_accelerated_steps_per_s: on the generated sweep kernel. batch_peak_rss_mb: peak memory of a
+fresh process running that sweep; python-control's discrete nlsys on the same loop over a short
+span, when python-control is installed. Medians over --repeats. flops_per_step and the fraction of
+this machine's measured FMA throughput (one thread, times the sweep's threads) say how far the
+kernels are from the hardware.
 
 Exit codes: 0 done; 2 bad option."""
 
@@ -40,7 +44,7 @@ def register(app: typer.Typer) -> None:
                                                 "('-': stdout).", show_default=False),
         repeats: int = typer.Option(7, "--repeats", metavar="N", min=1, max=100, help="Timed repeats (median)."),
         jobs: Optional[int] = typer.Option(None, "--jobs", "-j", metavar="N", min=1,
-                                           help="numba threads for the sweep [default: all CPUs].", show_default=False),
+                                           help="Worker threads for the sweep [default: all CPUs].", show_default=False),
         threads: Optional[int] = typer.Option(None, "--threads", hidden=True, min=1, help="Deprecated: --jobs."),
         quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress and no table; files only."),
         plant: Optional[str] = typer.Option(None, "--plant", metavar="FILE",
@@ -65,18 +69,20 @@ def register(app: typer.Typer) -> None:
         from higs_cli.io.names import markup_text as esc  # names from the plant/controller files
 
         d = res.to_dict()
-        for key in ("single_steps_per_s", "single_run_wall_s", "batch_sim_steps_per_s", "batch_peak_rss_mb",
-                    "python_control_steps_per_s", "speedup_vs_python_control", "reference_generic_steps_per_s",
-                    "single_vs_reference", "batch_vs_reference", "flops_per_step", "fma_peak_flops_per_s_per_thread",
+        for key in ("reference_generic_steps_per_s", "single_steps_per_s", "single_vs_reference",
+                    "single_accelerated_steps_per_s", "single_accelerated_vs_reference", "single_run_wall_s",
+                    "batch_sim_steps_per_s", "batch_vs_reference", "batch_accelerated_steps_per_s",
+                    "batch_accelerated_vs_reference", "batch_peak_rss_mb", "python_control_steps_per_s",
+                    "speedup_vs_python_control", "flops_per_step", "fma_peak_flops_per_s_per_thread",
                     "batch_fraction_of_fma_peak", "single_fraction_of_fma_peak"):
             v = d[key]
             target = d["targets"].get(key)
             tgt = "" if target is None else f"   (target {'<' if 'rss' in key else '>='} {target:.3g})"
             con.print(f"{key:32s} {('n/a' if v is None else f'{v:.4g}'):>12s}{tgt}")
         con.print(f"loop: {esc(res.plant)} ({res.states} states, {res.channels} channels) with {esc(res.controller)}; "
-                  f"sweep kernel: {res.sweep_kernel}")
+                  f"single run: {res.single_kernel}; sweep: {res.sweep_kernel}")
         con.print(f"batch: {res.batch_runs} runs x {res.batch_steps_per_run} steps on {res.batch_threads} thread(s); "
-                  f"{res.cpu_count} CPU(s), load average "
+                  f"{res.cpu_count} CPU(s) ({res.cpu_flags or 'flags n/a'}), load average "
                   f"{'n/a' if res.load_average_1min is None else f'{res.load_average_1min:.2f}'}")
         if json_path is not None:
             emit_json(json_path, d)

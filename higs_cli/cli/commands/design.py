@@ -151,18 +151,7 @@ def register(app: typer.Typer) -> None:
             result = fit_design.design
             plant = _replace(plant, ss=fit_design.fit.plant.ss)  # simulate, compare and report on the model
         else:
-            from higs_cli.design import warmup
-
-            # empty numba cache (first run after install): compile the sweep/comparison kernels on the
-            # idle core while certify runs; results do not depend on it
-            compares = report is not None or ref is not None
-            helper = warmup.start_for_design(plant, opts, closed_loop=compares)
-            try:
-                result = _run(plant, opts, quiet, err, before_sweep=lambda: warmup.wait_for(helper, "sweep"))
-                if compares:
-                    warmup.wait(helper)  # the comparison below loads the closed-loop kernel the helper compiled
-            finally:
-                warmup.stop(helper)
+            result = _run(plant, opts, quiet, err)
         comparison = None
         if plant.ss is None and ref is not None:
             err.print("[yellow]warning:[/] --compare needs a state-space model to simulate; skipped for this FRD-only plant")
