@@ -7,7 +7,7 @@ plant (benchmarks/configs/modal20_4x4.yaml) and large_modal_4x4 (44 states), wit
 in benchmarks/configs/. Every row gives the ratios to the yardstick (the loop of
 ../shared/bench/refsim.py on the same plant and run, timed in the same process: machine speed
 and load cancel) for the generic kernels (what runs by default) and the generated accelerators
-(forced; up to 16 states), the fraction of the measured FMA throughput, the sweep's peak memory,
+(single runs, forced; up to 16 states), the fraction of the measured FMA throughput, the sweep's peak memory,
 and the first sweep call in a fresh process with empty caches (a 0.002 s sweep of 128 runs,
 imports not counted: the generic kernel loads from the numba cache of the install, so this is
 the cost of a new plant shape). Quote the table with the machine, its CPU flags and load; run it
@@ -67,9 +67,9 @@ def main(argv: list[str]) -> str:
         repeats = int(argv[i + 1])
         argv = argv[:i] + argv[i + 2:]
     rows = ["| plant | states | yardstick steps/s | single / yardstick | single accelerated / yardstick "
-            "| sweep / yardstick | sweep accelerated / yardstick | flops/step | sweep flop/s per thread "
+            "| sweep / yardstick | flops/step | sweep flop/s per thread "
             "| sweep % of FMA peak | sweep peak MB | first sweep of the shape s |",
-            "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+            "|---|---|---|---|---|---|---|---|---|---|---|"]
     load0 = os.getloadavg()[0]
     for plant, ctrl in LOOPS:
         r = run_benchmark(repeats=repeats, plant_path=plant and str(plant), controller_path=ctrl and str(ctrl),
@@ -84,7 +84,7 @@ def main(argv: list[str]) -> str:
 
         rows.append(f"| {r.plant} | {r.states} | {r.reference_generic_steps_per_s:.3g} | {ratio(r.single_vs_reference)} | "
                     f"{ratio(r.single_accelerated_vs_reference)} | {ratio(r.batch_vs_reference)} | "
-                    f"{ratio(r.batch_accelerated_vs_reference)} | {r.flops_per_step} | {rate:.3g} | "
+                    f"{r.flops_per_step} | {rate:.3g} | "
                     f"{100 * r.batch_fraction_of_fma_peak:.1f} % | {rss} | {'n/a' if comp is None else f'{comp:.2f}'} |")
     text = "\n".join(rows) + f"\n\nMachine: {_cpu()} ({r.cpu_flags}; NUMBA_CPU_NAME=" \
                              f"{os.environ.get('NUMBA_CPU_NAME', 'host')}), {r.cpu_count} CPU(s), load average " \

@@ -83,16 +83,13 @@ def settled_levels(G0: np.ndarray, ctrl_type: str | None, k_h: np.ndarray, w_seg
 
 
 def sweep(ss: StateSpace, ctrl_type: str, k_h: np.ndarray, omega_h: np.ndarray, scenario: Scenario,
-          implementation: Implementation, *, threads: int | None = None,
-          accelerate: bool | None = None) -> SweepResult:
+          implementation: Implementation, *, threads: int | None = None) -> SweepResult:
     """Run one sampled simulation per row of ``k_h``/``omega_h`` (shape (N, c)), in parallel.
 
     Parameters
     ----------
     ctrl_type : {"higs", "multi_higs", "cascade_higs"}
     threads : worker threads (default: all cores).
-    accelerate : None (the rule of :func:`higs_cli.sim.sampled.accelerated`), or force the
-        generated kernel (True) or the generic one (False); the results are the same bits.
     """
     from higs_cli.controller import Controller
     from higs_cli.sim.metrics import edge_arrays, segment_inputs, segment_starts, truncated_last
@@ -134,12 +131,12 @@ def sweep(ss: StateSpace, ctrl_type: str, k_h: np.ndarray, omega_h: np.ndarray, 
             lev[r], band[r], sgn[r] = cache[key]
         lev[R:], band[R:], sgn[R:] = lev[R - 1], band[R - 1], sgn[R - 1]
     K = k_h[pad]
-    TOM = t_omega_h(implementation.sample_rate_hz, omega_h[pad])
+    t_om = t_omega_h(implementation.sample_rate_hz, omega_h[pad])
     o = {name: np.zeros((Rp, p)) for name in ("settle", "over", "iae", "peak")}
     o_div = np.zeros(Rp, np.bool_)
     o_settled = np.ones((Rp, p), np.bool_)
     n_threads = (os.cpu_count() or 1) if threads is None else max(1, int(threads))
-    run_chunks(loop, K, TOM, seg, lev, band, sgn, o, o_div, o_settled, lanes, n_threads, accelerate)
+    run_chunks(loop, K, t_om, seg, lev, band, sgn, o, o_div, o_settled, lanes, n_threads)
     div = o_div[:R]
     measured = band[:R].max(axis=1) >= 0  # (R, p): some edge measured
     def clean(a, mask=None):
@@ -154,27 +151,17 @@ def sweep(ss: StateSpace, ctrl_type: str, k_h: np.ndarray, omega_h: np.ndarray, 
                        steps=loop.samples, sample_rate_hz=float(implementation.sample_rate_hz))
 
 
-def run_chunks(loop, K, TOM, seg, lev, band, sgn, o, o_div, o_settled, lanes: int, threads: int,
-               accelerate: bool | None = None) -> None:
-    """All runs of a sweep: K, TOM (R, c); lev, band, sgn (R, S, p); R a multiple of ``lanes``;
+def run_chunks(loop, K, t_om, seg, lev, band, sgn, o, o_div, o_settled, lanes: int, threads: int) -> None:
+    """All runs of a sweep: K, t_om (R, c) gains and T omega_h; lev, band, sgn (R, S, p); R a multiple of ``lanes``;
     outputs written into ``o`` (settle, over, iae, peak: (R, p)), ``o_div``, ``o_settled``.
 
-    ``accelerate``: None applies :func:`higs_cli.sim.sampled.accelerated`, True/False force the
-    generated kernel of :mod:`higs_cli.sim.codegen_sweep` or the generic one (the same bits).
-    The chunk kernels release the GIL (``nogil``), so a plain thread pool spreads the chunks over
-    the cores.
+    One back end for every plant size: the generic :func:`higs_cli.sim.kernels.sweep_chunk` (a
+    kernel unrolled per shape measured slower than its tiled products, at 4, 6 and 20 states).
+    It releases the GIL (``nogil``), so a plain thread pool spreads the chunks over the cores.
     """
     from concurrent.futures import ThreadPoolExecutor
 
-    from higs_cli.sim.sampled import ACCELERATE_MAX_STATES, accelerated
-
-    n, m, p, _ = loop.shape
-    if (accelerated(loop, K.shape[0]) if accelerate is None else accelerate) and n <= ACCELERATE_MAX_STATES:
-        from higs_cli.sim.codegen_sweep import chunk_kernel
-
-        sweep_chunk = chunk_kernel(n, m, p, loop.ctype, loop.delay, lanes)
-    else:
-        from higs_cli.sim.kernels import sweep_chunk
+    from higs_cli.sim.kernels import sweep_chunk
 
     def lanes_first(a, r0, r1):
         return np.ascontiguousarray(np.moveaxis(a[r0:r1], 0, -1))
@@ -182,7 +169,7 @@ def run_chunks(loop, K, TOM, seg, lev, band, sgn, o, o_div, o_settled, lanes: in
     def chunk(ch):
         r0, r1 = ch * lanes, (ch + 1) * lanes
         sweep_chunk(loop.Ad, loop.Bd, loop.C, loop.w, loop.ctype, loop.delay, lanes_first(K, r0, r1),
-                    lanes_first(TOM, r0, r1), loop.limit, loop.x0, seg, lanes_first(lev, r0, r1),
+                    lanes_first(t_om, r0, r1), loop.limit, loop.x0, seg, lanes_first(lev, r0, r1),
                     lanes_first(band, r0, r1), lanes_first(sgn, r0, r1), loop.ybound, loop.T,
                     o["settle"][r0:r1], o["over"][r0:r1], o["iae"][r0:r1], o["peak"][r0:r1],
                     o_div[r0:r1], o_settled[r0:r1])

@@ -11,8 +11,8 @@ same process, interleaved repeat by repeat, so machine speed and load cancel fro
   (:mod:`higs_cli.sim.codegen_single`, forced; for plants of up to 16 states).
 - ``single_run_wall_s``: the same through :func:`simulate_discrete` (ZOH, arrays, Trajectory).
 - ``batch_sim_steps_per_s``: :func:`higs_cli.sim.batch.sweep` over 256 runs with omega_h spread
-  log-uniformly over 0.1x..10x the controller's, 1 s each, metrics on the fly, on the back end the
-  rule picks; ``batch_accelerated_steps_per_s``: forced onto :mod:`higs_cli.sim.codegen_sweep`.
+  log-uniformly over 0.1x..10x the controller's, 1 s each, metrics on the fly (the generic kernel:
+  the sweep's only back end).
 - ``batch_peak_rss_mb``: peak resident memory of a fresh process that loads the plant and runs
   that sweep (so it counts the interpreter, numpy, scipy and numba too).
 - ``reference_generic_steps_per_s``: the yardstick; ``*_vs_reference`` ratios.
@@ -70,8 +70,6 @@ class BenchResult:
     single_kernel: str = ""
     single_accelerated_steps_per_s: float | None = None
     single_accelerated_vs_reference: float | None = None
-    batch_accelerated_steps_per_s: float | None = None
-    batch_accelerated_vs_reference: float | None = None
     cpu_flags: str = ""
 
     def to_dict(self) -> dict[str, Any]:
@@ -227,7 +225,6 @@ def run_benchmark(*, repeats: int = 7, runs: int = 256, measure_rss: bool = True
             "fma": lambda: ys.fma_peak(2_000_000, 1)}
     if can_accelerate:
         jobs["single_acc"] = single_acc
-        jobs["batch_acc"] = lambda: sweep(*args, threads=threads, accelerate=True)
     for name, job in jobs.items():
         job() if name != "fma" else ys.fma_peak(1000, 1)
     res = sweep(*args, threads=threads)
@@ -250,7 +247,6 @@ def run_benchmark(*, repeats: int = 7, runs: int = 256, measure_rss: bool = True
     single_rate, ref_rate = N / med["single"], N / med["ref"]
     batch_rate = res.sim_steps / med["batch"]
     single_acc_rate = N / med["single_acc"] if can_accelerate else None
-    batch_acc_rate = res.sim_steps / med["batch_acc"] if can_accelerate else None
     n_thr = int(threads or os.cpu_count() or 1)
     c = len(ctrl.k_h)
     flops = ys.flops_per_step(ss.n_states, ss.n_inputs, ss.n_outputs, c)
@@ -272,17 +268,15 @@ def run_benchmark(*, repeats: int = 7, runs: int = 256, measure_rss: bool = True
         python_control_steps_per_s=pc, speedup_vs_python_control=(single_rate / pc if pc else None),
         repeats=repeats, cpu_count=os.cpu_count() or 1, load_average_1min=load,
         targets={"batch_peak_rss_mb": 200.0, "single_vs_reference": 3.0, "batch_vs_reference": 8.0,
-                 "single_accelerated_vs_reference": 3.0, "batch_accelerated_vs_reference": 8.0},
+                 "single_accelerated_vs_reference": 3.0},
         plant=plant.name, controller=str(getattr(ctrl, "name", None) or controller_path or "mems_2dof_paper"),
         states=ss.n_states, channels=ss.n_inputs,
-        sweep_kernel=kind(can_accelerate and accelerated(loop, runs)),
+        sweep_kernel=kind(False),
         reference_generic_steps_per_s=ref_rate, single_vs_reference=single_rate / ref_rate,
         batch_vs_reference=batch_rate / ref_rate, flops_per_step=flops, fma_peak_flops_per_s_per_thread=peak,
         batch_fraction_of_fma_peak=batch_rate * flops / (peak * n_thr),
         single_fraction_of_fma_peak=single_rate * flops / peak,
-        single_kernel=kind(can_accelerate and accelerated(loop, 1)),
+        single_kernel=kind(can_accelerate and accelerated(loop)),
         single_accelerated_steps_per_s=single_acc_rate,
         single_accelerated_vs_reference=single_acc_rate / ref_rate if single_acc_rate else None,
-        batch_accelerated_steps_per_s=batch_acc_rate,
-        batch_accelerated_vs_reference=batch_acc_rate / ref_rate if batch_acc_rate else None,
         cpu_flags=_cpu_flags())

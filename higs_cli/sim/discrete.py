@@ -63,7 +63,7 @@ def loop_runner(loop: SampledLoop, store=STORE_ALL, accelerate: bool | None = No
     XH = np.empty((N, nh)) if want["h"] else none
     E = np.empty((N, nh)) if want["e"] else none
     M = np.empty((N, nh), np.int8) if want["h"] else np.empty((0, 0), np.int8)
-    if (accelerated(loop, 1) if accelerate is None else accelerate) and n <= ACCELERATE_MAX_STATES:
+    if (accelerated(loop) if accelerate is None else accelerate) and n <= ACCELERATE_MAX_STATES:
         from higs_cli.sim import codegen_single as cs
 
         sat = ctype != 0 and bool(np.any(np.isfinite(loop.limit)))

@@ -10,7 +10,7 @@ One sample ``k`` of the loop, period ``T`` (see :mod:`higs_cli.sim.discrete`):
 Cascade (SISO): e1 = y, e2 = x1 (output of H1), u = x2; each stage integrates then projects.
 
 :func:`integrate_project` and :func:`saturate` are the ONE definition of the controller update in
-the engine (the generated accelerators of :mod:`higs_cli.sim.codegen_single` import them); the C
+the engine (the generated accelerator of :mod:`higs_cli.sim.codegen_single` imports them); the C
 emitter of ``higs codegen`` writes the same operations (docs/kernels.md):
 
     cand = xh + t_omega_h * e_prev          (t_omega_h = T * omega_h, rounded once: higs_cli.sim.sampled)

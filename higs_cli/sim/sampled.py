@@ -23,14 +23,14 @@ from higs_cli.errors import ArgumentError, InputError
 from higs_cli.plant import Implementation, StateSpace
 from higs_cli.sim.scenarios import Scenario
 
-# The one rule for the back end of a run (:func:`accelerated`): the shape-specialized accelerators
-# (:mod:`higs_cli.sim.codegen_single`, :mod:`higs_cli.sim.codegen_sweep`) only for work of at least
-# this many multiply-adds (runs x samples x n (n + m)); everything else runs the generic kernels,
-# compiled once per install. An accelerator costs ~5-10 s of compilation once per shape and
-# machine, the generic kernels do 1e8-1e9 multiply-adds/s: below ~2e10 the first run of a new shape
-# would cost more than 1.5x a warm one. Both give the same bits: the rule changes only the speed.
+# The one rule for the back end of a single run (:func:`accelerated`): the shape-specialized
+# accelerator (:mod:`higs_cli.sim.codegen_single`) only for runs of at least this many multiply-adds
+# (samples x n (n + m)); everything else runs the generic kernel, compiled once per install. An
+# accelerator costs ~5 s of compilation once per shape and machine, the generic kernel does
+# 3e8-1e9 multiply-adds/s: below ~2e10 the first run of a new shape would cost more than 1.5x a warm
+# one. Both give the same bits: the rule changes only the speed.
 ACCELERATE_MIN_WORK = 20_000_000_000
-ACCELERATE_MAX_STATES = 16        # the unrolled sources grow as n^2; larger plants: generic only
+ACCELERATE_MAX_STATES = 16        # the unrolled source grows as n^2; larger plants: generic only
 
 CTYPE = {None: 0, "higs": 1, "multi_higs": 1, "cascade_higs": 2}   # 0 open loop, 1 one HIGS per channel, 2 cascade
 
@@ -156,10 +156,10 @@ class SampledLoop:
         return int(self.t.size)
 
 
-def accelerated(loop: "SampledLoop", runs: int) -> bool:
-    """True when ``runs`` runs of ``loop`` use the generated accelerator (see ACCELERATE_MIN_WORK)."""
+def accelerated(loop: "SampledLoop") -> bool:
+    """True when a single run of ``loop`` uses the generated accelerator (see ACCELERATE_MIN_WORK)."""
     n, m, _, _ = loop.shape
-    return n <= ACCELERATE_MAX_STATES and runs * loop.samples * n * (n + m) >= ACCELERATE_MIN_WORK
+    return n <= ACCELERATE_MAX_STATES and loop.samples * n * (n + m) >= ACCELERATE_MIN_WORK
 
 
 def sampled_loop(ss: StateSpace, controller: Controller | None, scenario: Scenario,

@@ -31,10 +31,9 @@ def test_bench_fields(tmp_path):
     assert d["fma_peak_flops_per_s_per_thread"] > 0 and d["batch_fraction_of_fma_peak"] > 0
     # a 1 s run and a 256-run sweep are below the accelerator's work threshold: the generic kernels
     assert d["sweep_kernel"] == d["single_kernel"] == "generic n4 m2 p2 ctype1 delay0"
-    for key in ("single", "batch"):
-        acc = d[f"{key}_accelerated_steps_per_s"]
-        assert acc > 0 and d[f"{key}_accelerated_vs_reference"] == acc / d["reference_generic_steps_per_s"]
-        assert f"{key}_accelerated_vs_reference" in res.output
+    acc = d["single_accelerated_steps_per_s"]
+    assert acc > 0 and d["single_accelerated_vs_reference"] == acc / d["reference_generic_steps_per_s"]
+    assert "single_accelerated_vs_reference" in res.output
 
 
 def test_yardstick_is_the_refsim_loop():

@@ -1,11 +1,9 @@
-"""Sweep back ends: the generic lock-step kernel against single runs, and the generated accelerator
-(higs_cli.sim.codegen_sweep) against the generic kernel.
+"""The sweep's lock-step kernel (higs_cli.sim.kernels.sweep_chunk) against single runs.
 
 Each lane of a sweep runs the single run's arithmetic, so its outputs are the single run's bits
 (up to the sign of an exact zero, which no metric sees): the peak, the overshoot and the settling
 time of a sweep run equal those ``simulate`` computes from the stored trajectory exactly, the IAE
-(a running sum against numpy's pairwise sum) to round-off. The accelerator repeats the generic
-kernel's operations: every output bit for bit.
+(a running sum against numpy's pairwise sum) to round-off.
 """
 
 from __future__ import annotations
@@ -72,29 +70,28 @@ CASES = [  # (modes, channels, controller type, delay, output limit)
 
 
 @pytest.mark.parametrize("modes,m,ctype,delay,limit", CASES)
-def test_generated_sweep_bit_identical_to_generic_and_single_runs(modes, m, ctype, delay, limit):
+def test_sweep_is_single_runs(modes, m, ctype, delay, limit):
     plant, k_h, omega_h, sc, imp = _case(modes, m, ctype, delay, limit, 0.1)
-    gen = sweep(plant.ss, ctype, k_h, omega_h, sc, imp, accelerate=False)
-    acc = sweep(plant.ss, ctype, k_h, omega_h, sc, imp, accelerate=True)
-    for f in FIELDS:
-        np.testing.assert_array_equal(getattr(acc, f), getattr(gen, f), err_msg=f)
-    _assert_sweep_is_single_runs(plant, ctype, k_h, omega_h, sc, imp, gen)
+    res = sweep(plant.ss, ctype, k_h, omega_h, sc, imp)
+    _assert_sweep_is_single_runs(plant, ctype, k_h, omega_h, sc, imp, res)
 
 
-def test_mems_sweep_generated_equals_generic(mems_plant, paper_controller):
-    k_h = np.tile(paper_controller.k_h, (40, 1))      # 40 runs: 5 chunks of 8 lanes, one padded run
+def test_mems_sweep_on_threads_and_padded_chunks_is_single_runs(mems_plant, paper_controller):
+    k_h = np.tile(paper_controller.k_h, (40, 1))      # 40 runs: 5 chunks of 8 lanes
     omega_h = np.outer(np.geomspace(0.1, 10, 40), paper_controller.omega_h)
     sc, imp = Scenario(duration_s=0.05), Implementation(80000)
-    gen = sweep(mems_plant.ss, "multi_higs", k_h, omega_h, sc, imp, accelerate=False)
-    acc = sweep(mems_plant.ss, "multi_higs", k_h, omega_h, sc, imp, accelerate=True, threads=1)
+    one = sweep(mems_plant.ss, "multi_higs", k_h, omega_h, sc, imp, threads=1)
+    two = sweep(mems_plant.ss, "multi_higs", k_h, omega_h, sc, imp, threads=2)
+    part = sweep(mems_plant.ss, "multi_higs", k_h[:13], omega_h[:13], sc, imp)   # last chunk padded
     for f in FIELDS:
-        np.testing.assert_array_equal(getattr(acc, f), getattr(gen, f), err_msg=f)
-    _assert_sweep_is_single_runs(mems_plant, "multi_higs", k_h, omega_h, sc, imp, gen, rows=(0, 39))
+        np.testing.assert_array_equal(getattr(two, f), getattr(one, f), err_msg=f)
+        np.testing.assert_array_equal(getattr(part, f), getattr(one, f)[:13], err_msg=f)
+    _assert_sweep_is_single_runs(mems_plant, "multi_higs", k_h, omega_h, sc, imp, one, rows=(0, 39))
 
 
 @pytest.mark.parametrize("modes,m,ctype,delay,limit", [(9, 1, "cascade_higs", 1, None), (12, 2, "multi_higs", 0, (0.05, 0.05))])
 def test_generic_sweep_of_larger_plants_is_single_runs(modes, m, ctype, delay, limit):
-    """18 and 24 states (odd tiles of the generic kernel's products) against single runs."""
+    """18 and 24 states (partial tiles of the kernel's products) against single runs."""
     plant, k_h, omega_h, sc, imp = _case(modes, m, ctype, delay, limit, 0.05)
     _assert_sweep_is_single_runs(plant, ctype, k_h, omega_h, sc, imp, sweep(plant.ss, ctype, k_h, omega_h, sc, imp))
 

@@ -26,8 +26,8 @@ the same process (the *_vs_reference ratios cancel machine speed and load).
 single_steps_per_s: one 1 s run on the back end the engine picks for it (the generic kernel,
 compiled once per install, unless the run is very long); single_accelerated_steps_per_s: the same
 run on the kernel generated for the plant's shape (the same bits). batch_sim_steps_per_s: 256 runs
-with omega_h spread over 0.1x..10x the controller's, metrics on the fly, on the picked back end;
-batch_accelerated_steps_per_s: on the generated sweep kernel. batch_peak_rss_mb: peak memory of a
+with omega_h spread over 0.1x..10x the controller's, metrics on the fly (the generic lock-step
+kernel, vectorized across runs). batch_peak_rss_mb: peak memory of a
 fresh process running that sweep; python-control's discrete nlsys on the same loop over a short
 span, when python-control is installed. Medians over --repeats. flops_per_step and the fraction of
 this machine's measured FMA throughput (one thread, times the sweep's threads) say how far the
@@ -71,8 +71,7 @@ def register(app: typer.Typer) -> None:
         d = res.to_dict()
         for key in ("reference_generic_steps_per_s", "single_steps_per_s", "single_vs_reference",
                     "single_accelerated_steps_per_s", "single_accelerated_vs_reference", "single_run_wall_s",
-                    "batch_sim_steps_per_s", "batch_vs_reference", "batch_accelerated_steps_per_s",
-                    "batch_accelerated_vs_reference", "batch_peak_rss_mb", "python_control_steps_per_s",
+                    "batch_sim_steps_per_s", "batch_vs_reference", "batch_peak_rss_mb", "python_control_steps_per_s",
                     "speedup_vs_python_control", "flops_per_step", "fma_peak_flops_per_s_per_thread",
                     "batch_fraction_of_fma_peak", "single_fraction_of_fma_peak"):
             v = d[key]
