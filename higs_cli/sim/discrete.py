@@ -83,7 +83,7 @@ def loop_runner(loop: SampledLoop, store=STORE_ALL, accelerate: bool | None = No
 
 def simulate_discrete(ss: StateSpace, controller: Controller | None, scenario: Scenario,
                       implementation: Implementation, *, source: str = "plant",
-                      store=STORE_ALL) -> Trajectory:
+                      store=STORE_ALL, inputs=None) -> Trajectory:
     """Simulate the sampled loop (``controller=None``: open loop, ``u = w``).
 
     Returns a :class:`Trajectory` with one row per sample; on divergence it is cut at the
@@ -92,8 +92,9 @@ def simulate_discrete(ss: StateSpace, controller: Controller | None, scenario: S
     ``None`` in the result (``t`` and ``w`` are always there; the kernels do not even write them).
     A multi-HIGS's ``e`` is the very array ``y`` (its input is the plant output).
     An open loop has no HIGS: its ``x_h`` and ``e`` have zero columns and ``mode`` is ``None``.
+    ``inputs``: the ``t`` and ``w`` of an earlier run of the same scenario and rate, shared.
     """
-    loop = sampled_loop(ss, controller, scenario, implementation, source)
+    loop = sampled_loop(ss, controller, scenario, implementation, source, inputs)
     nh = loop.k_h.size
     run, bufs = loop_runner(loop, store)
     steps, events, diverged = run()

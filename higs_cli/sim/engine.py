@@ -78,7 +78,7 @@ def _levels(G0, ctrl_type, k_h, tr: Trajectory, scenario: Scenario, limit):
 
 
 def _check_finite(tr: Trajectory, label: str) -> None:
-    if tr.diverged or not (np.all(np.isfinite(tr.y)) and np.all(np.isfinite(tr.x))):
+    if tr.diverged or not (np.all(np.isfinite(tr.y)) and (tr.x is None or np.all(np.isfinite(tr.x)))):
         t_end = float(tr.t[-1]) if tr.t.size else 0.0
         raise NegativeResult(f"the {label} diverged at t = {t_end:.6g} s (output beyond 1e8 times its "
                              "expected scale); nothing was written")
@@ -155,11 +155,16 @@ def simulate(plant: Plant, controller: Controller, scenario: Scenario, *, engine
         if imp.sample_rate_hz is None:
             raise InputError(src, "implementation.sample_rate_hz",
                              "needed by the discrete engine (set it in the plant or controller file)")
+        # only what the metrics, checks and reports read: y and u of both loops, x_h, e (= y, the
+        # same array) and the mode of the closed loop, x when a certificate's storage is evaluated;
+        # one t and w for both (MEMS: 13 doubles per sample, 17 with x)
         say("open loop")
-        ol = simulate_discrete(ss, None, scenario, imp)
+        ol = simulate_discrete(ss, None, scenario, imp, store=("y", "u"))
         _check_finite(ol, "open loop")
         say("closed loop")
-        cl = simulate_discrete(ss, controller, scenario, imp, source=src)
+        wants_x = certificate_Y is not None or loop_certificate is not None
+        cl = simulate_discrete(ss, controller, scenario, imp, source=src, inputs=(ol.t, ol.w),
+                               store=("y", "u", "x_h", "e", "mode") + (("x",) if wants_x else ()))
         notes.append(f"sampled controller at {imp.sample_rate_hz:g} Hz, ZOH, integrate-then-project HIGS, "
                      f"delay {imp.delay} sample(s)")
     else:

@@ -163,15 +163,22 @@ def accelerated(loop: "SampledLoop") -> bool:
 
 
 def sampled_loop(ss: StateSpace, controller: Controller | None, scenario: Scenario,
-                 implementation: Implementation, source: str = "plant") -> SampledLoop:
-    """Validate and build the :class:`SampledLoop` of ``ss`` with ``controller`` (None: open loop)."""
+                 implementation: Implementation, source: str = "plant", inputs=None) -> SampledLoop:
+    """Validate and build the :class:`SampledLoop` of ``ss`` with ``controller`` (None: open loop).
+
+    ``inputs``: the ``(t, w)`` of a loop built from the same scenario and sample rate, shared
+    instead of computed again (the open and closed loop of one simulation hold one copy).
+    """
     fs = implementation.sample_rate_hz
     if fs is None or not fs > 0:
         raise InputError("implementation", "sample_rate_hz", "needed by the discrete engine (a positive number, Hz)")
     n, m, p = ss.n_states, ss.n_inputs, ss.n_outputs
     Ad, Bd = zoh_matrices(ss, fs)
-    t = sample_times(scenario, fs)
-    w = _own(scenario.input_at(t, m))
+    if inputs is None:
+        t = sample_times(scenario, fs)
+        w = _own(scenario.input_at(t, m))
+    else:
+        t, w = inputs
     x0 = np.zeros(n)
     if scenario.x0 is not None:
         if len(scenario.x0) != n:
