@@ -243,3 +243,20 @@ def test_accelerator_source_leaves_out_what_is_not_needed():
     assert "saturate(" not in src  # no saturation: every limit infinite
     assert "%" not in src          # no modulo test in the sample loop
     assert "integrate_project(" in src and "cand" not in src   # the step is imported, not rewritten
+
+
+def test_simulate_holds_at_most_16_doubles_per_sample_for_mems(mems_plant, paper_controller):
+    """What a MEMS simulation keeps: both loops' y and u, x_h, e (the array y), mode, one t and w."""
+    from higs_cli.sim import simulate
+
+    res = simulate(mems_plant, paper_controller, Scenario(kind="pulse", duration_s=0.05))
+    bases = {}
+    for tr in (res.open_loop, res.closed_loop):
+        for name in ("t", "x", "y", "u", "w", "x_h", "e", "mode"):
+            a = getattr(tr, name)
+            while a is not None and a.base is not None:
+                a = a.base
+            if a is not None:
+                bases[id(a)] = a.nbytes
+    per_sample = sum(bases.values()) / 8 / res.closed_loop.t.size
+    assert 10 <= per_sample <= 16, per_sample
