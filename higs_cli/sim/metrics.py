@@ -1,6 +1,6 @@
 """Time-domain metrics of a run, per output (peak, overshoot, settling, rise time, IAE, final value).
 
-Definitions (the batch kernel in :mod:`higs_cli.sim.kernels_batch` uses the same ones):
+Definitions (the sweep kernel :func:`higs_cli.sim.kernels.sweep_chunk` uses the same ones):
 
 - *segments*: for piecewise-constant scenarios (pulse, step) the sampled input ``w`` splits the run
   into segments at every sample where it changes (an *edge*); the run starts in segment 0 from rest.
