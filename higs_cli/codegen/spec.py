@@ -116,7 +116,7 @@ class LoopSpec:
     seg_start: tuple[int, ...]      # w is constant from sample seg_start[j] on ...
     seg_w: np.ndarray               # ... at the row seg_w[j] (one column per plant input)
     n_samples: int
-    pairwise: bool                  # the engine's pairwise sums (every shape: higs_cli.sim.kernels)
+    pairwise: bool                  # False: the engine's sums are sequential from 0.0 (every shape, every back end)
     plant_name: str
     plant_source: str
     plant_sha256: str
@@ -150,7 +150,7 @@ def loop_spec(plant: Plant, spec: ControllerSpec, scenario: Scenario, *, sha256:
     w = np.ascontiguousarray(scenario.input_at(t, ss.n_inputs), dtype=float)
     change = np.flatnonzero(np.any(w[1:] != w[:-1], axis=1)) + 1
     starts = (0, *map(int, change))
-    pairwise = True   # the engine sums in pairs for every plant shape (higs_cli.sim.kernels)
+    pairwise = False   # the engine's sums are sequential from 0.0 for every shape (higs_cli.sim.kernels)
     return LoopSpec(Ad=np.asarray(Ad, float), Bd=np.asarray(Bd, float), C=np.asarray(ss.C, float),
                     seg_start=starts, seg_w=w[list(starts)], n_samples=int(t.size), pairwise=pairwise,
                     plant_name=comment_text(plant.name), plant_source=comment_text(src), plant_sha256=sha256, scenario=scenario.to_dict())

@@ -8,7 +8,7 @@ caller did not ask for is never written, and when every output limit is infinite
 left out (``saturate(h, inf)`` is ``h`` exactly). Each variant is its own jitted function.
 
 The arithmetic is that of the generic kernel :func:`higs_cli.sim.kernels.loop_generic`, operation
-by operation (the same pairwise sums, the step :func:`~higs_cli.sim.kernels.integrate_project` and
+by operation (the same sums, the step :func:`~higs_cli.sim.kernels.integrate_project` and
 :func:`~higs_cli.sim.kernels.saturate` imported, not rewritten), so every stored array is
 bit-identical to it. Tiny states are flushed every ``FLUSH_EVERY`` samples (here at the start of
 each block of that many samples, so the sample loop has no modulo test); the sample index is
@@ -39,13 +39,10 @@ def cache_dir() -> Path:
     return Path(base) / "higs" / "kernels"
 
 
-def pairs(terms: list[str], first: bool = True) -> str:
-    """The generic kernel's sum as an expression: ``(t0 + t1) + (t2 + t3) + ... + t_odd``, left to
-    right; ``first=False``: the terms continue a chain (every pair parenthesised, added in turn)."""
-    groups = [f"({terms[i]} + {terms[i + 1]})" if i + 1 < len(terms) else terms[i] for i in range(0, len(terms), 2)]
-    if first and len(terms) >= 2:
-        groups[0] = groups[0][1:-1]
-    return " + ".join(groups)
+def chain(start: str, terms: list[str]) -> str:
+    """The generic kernel's sum as an expression, ``start + t0 + t1 + ...`` left to right (as
+    ``s = start; s += t`` does; the kernels start at ``0.0``)."""
+    return " + ".join([start, *terms])
 
 
 def _project(emit, h: str, md: str, t_om: str, e_prev: str, b: str) -> None:
@@ -74,10 +71,8 @@ def _prologue(L1, n, m, p, c, ctype, delay) -> None:
     for j in range(n):
         L1(f"xs{j} = x0[{j}]")
     for i in range(p):
-        cx = pairs([f"c{i}_{j} * xs{j}" for j in range(n)])
-        if ctype == 0:
-            cx += " + " + pairs([f"d{i}_{j} * w[0, {j}]" for j in range(m)], first=False)
-        L1(f"y{i} = {cx}")
+        d = [f"d{i}_{j} * w[0, {j}]" for j in range(m)] if ctype == 0 else []
+        L1(f"y{i} = {chain('0.0', [f'c{i}_{j} * xs{j}' for j in range(n)] + d)}")
     if ctype == 2:
         L1("e1 = 0.0")   # the cascade's second input: H1's output before any flush
     L1("events = 0")
@@ -116,15 +111,13 @@ def _sample(L3, L4, n, m, p, c, ctype, delay, sat, stores) -> None:
         for i, v in enumerate(["y0", "e1"] if ctype == 2 else [f"y{i}" for i in range(c)]):
             L3(f"E[k, {i}] = {v}")
     for i in range(n):
-        ax = pairs([f"a{i}_{j} * xs{j}" for j in range(n)])
-        bu = pairs([f"b{i}_{j} * u{j}" for j in range(m)], first=False)
-        L3(f"n{i} = {ax} + {bu}")
+        L3(f"n{i} = {chain('0.0', [f'a{i}_{j} * xs{j}' for j in range(n)] + [f'b{i}_{j} * u{j}' for j in range(m)])}")
     L3(", ".join(f"xs{j}" for j in range(n)) + " = " + ", ".join(f"n{j}" for j in range(n)))
     for i in range(p):
-        L3(f"z{i} = {pairs([f'c{i}_{j} * xs{j}' for j in range(n)])}")
+        L3(f"z{i} = {chain('0.0', [f'c{i}_{j} * xs{j}' for j in range(n)])}")
         if ctype == 0:
             L3("if k + ONE < NU:")
-            L4(f"z{i} = z{i} + {pairs([f'd{i}_{j} * w[k + ONE, {j}]' for j in range(m)], first=False)}")
+            L4(f"z{i} = {chain(f'z{i}', [f'd{i}_{j} * w[k + ONE, {j}]' for j in range(m)])}")
     L3(f"if not ({' and '.join(f'abs(z{i}) <= ybound' for i in range(p))}):")
     L4("return np.int64(k) + 1, events, True")
     if ctype == 1:

@@ -18,9 +18,11 @@ emitter of ``higs codegen`` writes the same operations (docs/kernels.md):
     lo = b if b < 0 else 0;  hi = b if b > 0 else 0                  (higs_cli.sim.sampled.project)
     xh   = hi if cand > hi else (lo if cand < lo else cand)
 
-Sums: products in pairs, ``(a0 x0 + a1 x1) + (a2 x2 + a3 x3) + ...``
-left to right, an odd last product alone, then ``Bd u`` the same way on the same chain. Short
-dependency chains, and the same order for every plant size (the C loop harness repeats it).
+Sums: sequential from 0.0, ``s = 0.0; s += a0 x0; s += a1 x1; ...``, then ``Bd u`` on the same
+chain (``C x``, then ``D w`` in the open loop, likewise): the same order for every plant size and
+every back end, and the C loop harness of ``higs codegen`` repeats it. (Pairwise sums shorten the
+dependency chain of an unrolled kernel, but as runtime-size loops they ran 2.5x slower, measured;
+and a running sum that starts at +0.0 is never -0.0, so zero padding adds nothing, not even a sign.)
 
 Nothing is contracted to FMA (``fastmath=False`` everywhere): the same bits on every CPU.
 Every ``FLUSH_EVERY`` samples, states below ``tiny`` (1e-290 of the divergence bound, far below
@@ -63,23 +65,6 @@ def saturate(x, limit):
     return limit if limit < t else t
 
 
-@njit(fastmath=False, cache=True)
-def _row_sum(M, i, v, s, first):
-    """``s`` plus row ``i`` of ``M`` times ``v`` in the pairwise order (``first``: no ``s``, the sum
-    starts with the first pair). For the initial outputs only: in the sample loops the same sums are
-    written out, since a call taking arrays there costs ~30x (measured; numba does not inline it well)."""
-    cols = M.shape[1]
-    j = 0
-    if first:
-        s = M[i, 0] * v[0] + M[i, 1] * v[1] if cols > 1 else M[i, 0] * v[0]
-        j = 2
-    for jj in range(j, cols - 1, 2):
-        s = s + (M[i, jj] * v[jj] + M[i, jj + 1] * v[jj + 1])
-    if cols % 2 == 1 and cols > j:
-        s = s + M[i, cols - 1] * v[cols - 1]
-    return s
-
-
 _M2 = types.float64[:, :]
 _V = types.float64[:]
 SINGLE_SIG = types.Tuple((types.int64, types.int64, types.boolean))(
@@ -113,9 +98,13 @@ def loop_generic(Ad, Bd, C, D, w, ctype, k_h, t_omega_h, delay, limit, x0, yboun
     for i in range(m):
         wk[i] = w[0, i]
     for i in range(p):
-        y[i] = _row_sum(C, i, x, 0.0, True)
+        s = 0.0
+        for j in range(n):
+            s += C[i, j] * x[j]
         if ctype == 0:
-            y[i] = _row_sum(D, i, wk, y[i], False)
+            for j in range(m):
+                s += D[i, j] * wk[j]
+        y[i] = s
     e1 = 0.0   # the cascade's second input (H1's output)
     events = 0
     tiny = 1e-290 * ybound if ybound < 1e200 else 0.0
@@ -157,16 +146,12 @@ def loop_generic(Ad, Bd, C, D, w, ctype, k_h, t_omega_h, delay, limit, x0, yboun
             else:
                 for i in range(nh):
                     E[k, i] = y[i]
-        for i in range(n):   # the sums of the module docstring, written out (see _row_sum)
-            s = Ad[i, 0] * x[0] + Ad[i, 1] * x[1] if n > 1 else Ad[i, 0] * x[0]
-            for j in range(2, n - 1, 2):
-                s = s + (Ad[i, j] * x[j] + Ad[i, j + 1] * x[j + 1])
-            if n > 2 and n % 2 == 1:
-                s = s + Ad[i, n - 1] * x[n - 1]
-            for j in range(0, m - 1, 2):
-                s = s + (Bd[i, j] * u[j] + Bd[i, j + 1] * u[j + 1])
-            if m % 2 == 1:
-                s = s + Bd[i, m - 1] * u[m - 1]
+        for i in range(n):
+            s = 0.0
+            for j in range(n):
+                s += Ad[i, j] * x[j]
+            for j in range(m):
+                s += Bd[i, j] * u[j]
             xn[i] = s
         for i in range(n):
             x[i] = xn[i]
@@ -175,16 +160,12 @@ def loop_generic(Ad, Bd, C, D, w, ctype, k_h, t_omega_h, delay, limit, x0, yboun
             for j in range(m):
                 wk[j] = w[k + 1, j]
         for i in range(p):
-            s = C[i, 0] * x[0] + C[i, 1] * x[1] if n > 1 else C[i, 0] * x[0]
-            for j in range(2, n - 1, 2):
-                s = s + (C[i, j] * x[j] + C[i, j + 1] * x[j + 1])
-            if n > 2 and n % 2 == 1:
-                s = s + C[i, n - 1] * x[n - 1]
+            s = 0.0
+            for j in range(n):
+                s += C[i, j] * x[j]
             if ctype == 0 and k + 1 < N:
-                for j in range(0, m - 1, 2):
-                    s = s + (D[i, j] * wk[j] + D[i, j + 1] * wk[j + 1])
-                if m % 2 == 1:
-                    s = s + D[i, m - 1] * wk[m - 1]
+                for j in range(m):
+                    s += D[i, j] * wk[j]
             yn[i] = s
             if not abs(s) <= ybound:  # also catches NaN
                 bad = True
@@ -229,11 +210,11 @@ def sweep_chunk(Ad, Bd, C, w, ctype, delay, K, t_omega_h_lanes, limit, x0, seg, 
 
     Layout: one row of L lanes per state, input and output (structure of arrays, lane index
     innermost), so every lane loop is a straight vector loop. The plant update is one product
-    ``[Ad Bd] [x; u]`` and the output ``C x``, each as tiles of ``ROWS`` rows by one pair of
-    columns per lane loop (the coefficients in registers): the pairwise sums of
-    :func:`loop_generic`, with an odd state or input count padded by a zero row, which adds an
-    exact 0 (it can turn a -0.0 sum into +0.0, which no metric can see). Each lane's y is the
-    single run's, so its metrics are those of the single run's samples.
+    ``[Ad Bd] [x; u]`` and the output ``C x``, each as tiles of ``ROWS`` rows by two columns per
+    lane loop (the coefficients in registers), each sum from 0.0 in the column order of
+    :func:`loop_generic`; an odd state or input count is padded by a zero column, which adds an
+    exact +0.0 to a sum that is never -0.0. Each lane's y is the single run's bit for bit, so its
+    metrics are those of the single run's samples.
     """
     L = K.shape[1]
     n = Ad.shape[0]
@@ -281,7 +262,9 @@ def sweep_chunk(Ad, Bd, C, w, ctype, delay, K, t_omega_h_lanes, limit, x0, seg, 
         for l in range(L):
             z[i, l] = x0[i]
     for i in range(p):
-        y0 = _row_sum(C, i, x0, 0.0, True)
+        y0 = 0.0
+        for j in range(n):
+            y0 += C[i, j] * x0[j]
         for l in range(L):
             y[i, l] = y0
     slot = 0
@@ -336,22 +319,22 @@ def sweep_chunk(Ad, Bd, C, w, ctype, delay, K, t_omega_h_lanes, limit, x0, seg, 
                         f10, f11 = M[r + 1, j], M[r + 1, j + 1]
                         f20, f21 = M[r + 2, j], M[r + 2, j + 1]
                         f30, f31 = M[r + 3, j], M[r + 3, j + 1]
-                        if j == 0:
+                        if j == 0:   # the sums start at 0.0
                             for l in range(L):
                                 v0 = src_rows[0, l]
                                 v1 = src_rows[1, l]
-                                out[r, l] = f00 * v0 + f01 * v1
-                                out[r + 1, l] = f10 * v0 + f11 * v1
-                                out[r + 2, l] = f20 * v0 + f21 * v1
-                                out[r + 3, l] = f30 * v0 + f31 * v1
+                                out[r, l] = (0.0 + f00 * v0) + f01 * v1
+                                out[r + 1, l] = (0.0 + f10 * v0) + f11 * v1
+                                out[r + 2, l] = (0.0 + f20 * v0) + f21 * v1
+                                out[r + 3, l] = (0.0 + f30 * v0) + f31 * v1
                         else:
                             for l in range(L):
                                 v0 = src_rows[j, l]
                                 v1 = src_rows[j + 1, l]
-                                out[r, l] = out[r, l] + (f00 * v0 + f01 * v1)
-                                out[r + 1, l] = out[r + 1, l] + (f10 * v0 + f11 * v1)
-                                out[r + 2, l] = out[r + 2, l] + (f20 * v0 + f21 * v1)
-                                out[r + 3, l] = out[r + 3, l] + (f30 * v0 + f31 * v1)
+                                out[r, l] = (out[r, l] + f00 * v0) + f01 * v1
+                                out[r + 1, l] = (out[r + 1, l] + f10 * v0) + f11 * v1
+                                out[r + 2, l] = (out[r + 2, l] + f20 * v0) + f21 * v1
+                                out[r + 3, l] = (out[r + 3, l] + f30 * v0) + f31 * v1
             if ctype == 1:
                 for i in range(c):
                     for l in range(L):

@@ -2,7 +2,7 @@
 the generated accelerator against the generic kernel, bit for bit.
 
 The oracle below is written from the equations of docs/kernels.md in plain Python floats (IEEE
-double, one rounding per operation, the same pairwise sums), independently of numba: the generic
+double, one rounding per operation, sums from 0.0 left to right), independently of numba: the generic
 kernel must give its bits exactly. The accelerator (higs_cli.sim.codegen_single) repeats the generic
 kernel's operations, so every array it stores must be bit-identical too (compared as uint64 bit
 patterns, which also tells -0.0 from 0.0), and so must the sample count, the projection count
@@ -30,17 +30,10 @@ def _bits(a):
     return a.view(np.uint64) if a.dtype == np.float64 else a
 
 
-def _pairs(terms):
-    """(t0 + t1) + (t2 + t3) + ... + t_odd, left to right (floats)."""
-    s = terms[0] + terms[1] if len(terms) > 1 else terms[0]
-    return _chain(s, terms[2:])
-
-
-def _chain(s, terms):
-    for j in range(0, len(terms) - 1, 2):
-        s = s + (terms[j] + terms[j + 1])
-    if len(terms) % 2:
-        s = s + terms[-1]
+def _sum(terms, s=0.0):
+    """s + t0 + t1 + ..., left to right (floats), as the kernels sum: from 0.0."""
+    for t in terms:
+        s = s + t
     return s
 
 
@@ -55,8 +48,7 @@ def oracle(loop, samples):
     tiny = 1e-290 * loop.ybound if loop.ybound < 1e200 else 0.0
 
     def out(x, k):
-        return [_pairs([C[i][j] * x[j] for j in range(n)]) if loop.ctype else
-                _chain(_pairs([C[i][j] * x[j] for j in range(n)]), [D[i][j] * w[k][j] for j in range(m)])
+        return [_sum([C[i][j] * x[j] for j in range(n)] + ([] if loop.ctype else [D[i][j] * w[k][j] for j in range(m)]))
                 for i in range(p)]
 
     def proj(h, tom, e_prev, b):          # integrate, then project (docs/kernels.md)
@@ -83,8 +75,8 @@ def oracle(loop, samples):
         rd = (k + 1) % (loop.delay + 1)
         u = [w[k][i] + (ring[rd][i] if loop.ctype else 0.0) for i in range(m)]
         rows.append((list(y), u, list(xh), list(mode)))
-        x = [_chain(_pairs([A[i][j] * x[j] for j in range(n)]), [B[i][j] * u[j] for j in range(m)]) for i in range(n)]
-        yn = out(x, k + 1) if (loop.ctype or k + 1 < loop.samples) else [_pairs([C[i][j] * x[j] for j in range(n)]) for i in range(p)]
+        x = [_sum([A[i][j] * x[j] for j in range(n)] + [B[i][j] * u[j] for j in range(m)]) for i in range(n)]
+        yn = out(x, k + 1) if (loop.ctype or k + 1 < loop.samples) else [_sum([C[i][j] * x[j] for j in range(n)]) for i in range(p)]
         if not all(abs(v) <= loop.ybound for v in yn):
             return rows, events, True
         if loop.ctype == 1:

@@ -1,7 +1,7 @@
 """The sweep's lock-step kernel (higs_cli.sim.kernels.sweep_chunk) against single runs.
 
-Each lane of a sweep runs the single run's arithmetic, so its outputs are the single run's bits
-(up to the sign of an exact zero, which no metric sees): the peak, the overshoot and the settling
+Each lane of a sweep runs the single run's arithmetic, so its outputs are the single run's bits:
+the peak, the overshoot and the settling
 time of a sweep run equal those ``simulate`` computes from the stored trajectory exactly, the IAE
 (a running sum against numpy's pairwise sum) to round-off.
 """
