@@ -235,8 +235,10 @@ def sweep_chunk(Ad, Bd, C, w, ctype, delay, K, t_omega_h_lanes, limit, x0, seg, 
     for i in range(p):
         for j in range(n):
             Q[i, j] = C[i, j]
-    z = np.zeros((nz, L))
-    xn = np.zeros((nb * ROWS, L))
+    # z and zn: this sample's [x; u] and the next one's x (the product writes whole tiles into zn:
+    # zeros from P's zero rows, or a diverged lane's own NaN; the u rows are written anew each sample)
+    z = np.zeros((max(nz, nb * ROWS), L))
+    zn = np.zeros((max(nz, nb * ROWS), L))
     y = np.zeros((pb * ROWS, L))
     yn = np.zeros((pb * ROWS, L))
     xh = np.zeros((c, L))
@@ -305,13 +307,12 @@ def sweep_chunk(Ad, Bd, C, w, ctype, delay, K, t_omega_h_lanes, limit, x0, seg, 
                 wi = w[k, i]
                 for l in range(L):
                     ring[slot, i, l] = saturate(xh[src, l], lim)
-                for l in range(L):
-                    z[ne + i, l] = wi + ring[rd, i, l]
+                    z[ne + i, l] = wi + ring[rd, i, l]   # rd == slot without delay: this very value
             slot = rd
-            for q in range(2):   # xn = P z, then yn = Q xn (z's x rows)
+            for q in range(2):   # zn = P z, then yn = Q zn (its x rows)
                 M = P if q == 0 else Q
-                src_rows = z if q == 0 else xn
-                out = xn if q == 0 else yn
+                src_rows = z if q == 0 else zn
+                out = zn if q == 0 else yn
                 for ib in range(nb if q == 0 else pb):
                     r = ib * ROWS
                     for j in range(0, M.shape[1], 2):
@@ -344,9 +345,7 @@ def sweep_chunk(Ad, Bd, C, w, ctype, delay, K, t_omega_h_lanes, limit, x0, seg, 
                     v1 = integrate_project(xh[0, l], t_omega_h[0, l], y[0, l], kh[0, l] * yn[0, l])[0]
                     xh[1, l] = integrate_project(xh[1, l], t_omega_h[1, l], xh[0, l], kh[1, l] * v1)[0]
                     xh[0, l] = v1
-            for i in range(n):
-                for l in range(L):
-                    z[i, l] = xn[i, l]
+            z, zn = zn, z
             y, yn = yn, y
         for i in range(p):
             for l in range(L):
