@@ -41,8 +41,6 @@ from numba import njit, types
 from higs_cli.sim import sampled
 
 FLUSH_EVERY = 32
-GAIN = 1
-INTEGRATOR = 0
 _opts = dict(cache=True, nogil=True, fastmath=False, error_model="numpy")
 
 
