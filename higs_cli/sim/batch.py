@@ -26,13 +26,18 @@ from higs_cli.lti import dc_gain
 from higs_cli.plant import Implementation, StateSpace
 from higs_cli.sim.scenarios import Scenario
 
-LANES = 32          # lanes per chunk for large sweeps (wider amortizes the per-sample loop cost)
-LANES_SMALL = 8     # for sweeps of fewer than 4 * LANES runs (less padding)
+# Lanes per chunk, widest first: wider amortizes each lane loop's fixed cost (64 lanes ran 1.4-2.5x
+# faster than 32 and 8, measured on AVX-512 and AVX2 code, 4 to 44 states), padding wastes runs.
+LANE_WIDTHS = (64, 32, 16, 8)
 
 
 def lanes_for(runs: int) -> int:
-    """Chunk width for a sweep of ``runs`` runs."""
-    return LANES if runs >= 4 * LANES else LANES_SMALL
+    """Chunk width for a sweep of ``runs`` runs: the widest that pads at most a quarter of them
+    (the width changes only the speed: each lane is a run of its own)."""
+    for L in LANE_WIDTHS:
+        if -(-runs // L) * L - runs <= runs // 4:
+            return L
+    return LANE_WIDTHS[-1]
 
 
 @dataclass(frozen=True)

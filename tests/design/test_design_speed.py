@@ -1,5 +1,5 @@
-"""Cold-start work of a design: one sweep kernel width per design, the robustness runs in one batch
-call with the numbers of separate calls, and the hook before the first sweep run."""
+"""Work of a design: the coarse grid split into chunks, the robustness runs in one batch call with
+the numbers of separate calls, and the hook before the first sweep run."""
 
 from __future__ import annotations
 
@@ -19,9 +19,7 @@ def bowl(k, w):
     return 1e-3 * (1 + (u - 0.6 * v) ** 2 + v ** 2 + 4 * (k[0] - 0.8) ** 2)
 
 
-def test_every_batch_call_of_a_design_runs_one_lane_width():
-    from higs_cli.sim.batch import lanes_for
-
+def test_the_coarse_grid_of_a_design_is_split_into_chunks():
     calls: list = []
     sw.run_sweep(ctrl_type="multi_higs", gains_for=lambda f: np.array([f, f]),
                  grid=[np.geomspace(1000, 40000, 13)] * 2, fractions=(0.4, 0.6, 0.8, 1.0), metric="settling",
@@ -29,8 +27,6 @@ def test_every_batch_call_of_a_design_runs_one_lane_width():
                  open_loop={"settling_time_s": [1.0, 1.0], "overshoot_pct": [100.0, 100.0], "iae": [1.0, 1.0]})
     sizes = [len(K) for K, _ in calls]
     assert sum(sizes) > 4 * sw.CHUNK and max(sizes) <= sw.CHUNK   # the coarse grid was split
-    # the batch kernel picks its lane width from the call size: one width for every call
-    assert {lanes_for(n) for n in sizes} == {lanes_for(1)} == {lanes_for(n) for n in range(1, sw.CHUNK + 1)}
 
 
 @pytest.mark.parametrize("ctype,c", [("multi_higs", 2), ("multi_higs", 3), ("cascade_higs", 2)])
