@@ -194,6 +194,15 @@ def load(name: str, src: str, func: str):
     return getattr(mod, func)
 
 
+def _step_source() -> bytes:
+    """The text of the modules whose functions the generated source inlines (the step, the
+    saturation, the projection): part of the file name, so numba's cache of a generated kernel,
+    which only watches its own file, never serves a step that has changed since."""
+    from higs_cli.sim import kernels, sampled
+
+    return b"".join(Path(m.__file__).read_bytes() for m in (kernels, sampled))
+
+
 def single_kernel(n: int, m: int, p: int, ctype: int, delay: int, sat: bool, stores: tuple[str, ...]):
     """The generated kernel of this variant (written and imported on first use).
 
@@ -204,7 +213,7 @@ def single_kernel(n: int, m: int, p: int, ctype: int, delay: int, sat: bool, sto
     fn = _LOADED.get(key)
     if fn is None:
         src = source(*key)
-        tag = hashlib.sha1(src.encode()).hexdigest()[:10]
+        tag = hashlib.sha1(src.encode() + _step_source()).hexdigest()[:10]
         name = (f"higs_single_n{n}m{m}p{p}c{ctype}d{delay}{'s' if sat else 'n'}"
                 f"_{''.join(stores) or 'none'}_v{VERSION}_{tag}")
         fn = _LOADED[key] = load(name, src, "run")

@@ -44,6 +44,8 @@ FLUSH_EVERY = 32
 _opts = dict(cache=True, nogil=True, fastmath=False, error_model="numpy")
 
 
+# numba's cache of this module watches this file only: an installed wheel rewrites every file, but
+# a change to sampled.project in a source checkout needs this file touched (or the cache cleared)
 _project = njit(inline="always", fastmath=False)(sampled.project)
 
 
