@@ -36,6 +36,9 @@ class Controller:
         A label for reports.
     extra : dict
         Provenance written by ``higs design`` (the ``design:`` block of a controller file).
+    source_file : str
+        The controller file it was read from ('' when built in code); named in error messages,
+        not compared by ``==``.
     """
 
     type: str
@@ -44,6 +47,7 @@ class Controller:
     implementation: Implementation | None = None
     name: str = ""
     extra: dict[str, Any] = field(default_factory=dict)  # provenance written by `higs design`
+    source_file: str = field(default="", compare=False)
 
     @property
     def n_channels(self) -> int:

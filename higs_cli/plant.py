@@ -214,6 +214,9 @@ class Plant(Display):
         Entrywise uncertainty of the model's matrices (``certify`` then searches the box).
     description, inputs, outputs, implementation, expect, source_file
         Free text, channel names, the device's digital controller, a batch expectation, the file.
+    notes : tuple of str
+        What reading the file did to the model (e.g. a descriptor matrix E applied); reported
+        with the results.
     """
 
     name: str
@@ -226,6 +229,7 @@ class Plant(Display):
     implementation: Implementation = field(default_factory=Implementation)
     expect: dict[str, Any] = field(default_factory=dict)
     source_file: str = ""
+    notes: tuple[str, ...] = ()
 
     __hash__ = None  # type: ignore[assignment]  # fields hold arrays and dicts
 
@@ -329,4 +333,5 @@ class Plant(Display):
             "precision": self.precision.to_dict() if self.precision is not None else None,
             "inputs": list(self.input_names()),
             "outputs": list(self.output_names()),
+            "notes": list(self.notes),
         }

@@ -2,9 +2,13 @@
 
 Local: ``jobs`` long-lived worker processes (``forkserver`` context with the heavy modules
 preloaded, so a replacement worker starts in milliseconds; ``spawn`` where forkserver is missing).
-Each worker takes one plant at a time over a pipe. A plant that exceeds the timeout has its worker
-terminated (SIGTERM, then SIGKILL) and replaced; a worker that dies (crash, OOM kill) turns its
-plant into an error row. The other plants go on.
+Each worker takes one plant at a time over a pipe and answers :data:`STARTED` as soon as it has
+the plant: the timeout counts from that moment (the plant's own work: loading, hashing and every
+step), never the worker's start-up or the wait in the queue. A plant that exceeds it has its
+worker's whole process group (the worker and any helper process a step started) terminated
+(SIGTERM, then SIGKILL) and replaced, and becomes an error row ``timed out``; a worker that dies
+(crash, OOM kill) or does not take its plant within :data:`START_LIMIT_S` turns its plant into an
+error row. The other plants go on.
 
 Dask: one task per plant on an existing scheduler. Dask cannot kill a running task, so the
 timeout is enforced inside the task: the steps run in a helper thread and the task returns an
@@ -16,8 +20,10 @@ plant file and its FRD data travel with each task, so no shared file system is n
 from __future__ import annotations
 
 import contextlib
+import math
 import multiprocessing as mp
 import os
+import signal
 import time
 import uuid
 from collections import deque
@@ -28,6 +34,10 @@ from higs_cli.batch.worker import Task, error_record, run_plant
 
 OnResult = Callable[[dict[str, Any]], None]
 PRELOAD = ["higs_cli.batch.preload"]
+STARTED = "started"     # a worker's answer when it has received its plant (the clock starts)
+# a worker that has not taken its plant after this long is stuck (its start-up is done before
+# it gets a plant: the forkserver preloads the heavy modules before it forks a worker)
+START_LIMIT_S = 120.0
 
 
 # Workers run single-threaded BLAS/OpenMP (unless the user set these): parallelism comes from
@@ -59,16 +69,20 @@ def _context() -> Any:
 
 
 def _worker_main(conn: Any) -> None:
-    """Worker loop: receive a Task, send back its record; exit on None or a closed pipe."""
-    import signal
-
+    """Worker loop: receive a Task, answer STARTED, send back its record; exit on None or a closed pipe."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's: it stops us, no tracebacks
+    with contextlib.suppress(OSError):
+        os.setpgid(0, 0)  # a group of our own: a timeout ends the helpers a step started along with us
     while True:
         try:
             task = conn.recv()
         except (EOFError, OSError):
             return
         if task is None:
+            return
+        try:
+            conn.send(STARTED)
+        except (BrokenPipeError, OSError):
             return
         rec = run_plant(task)
         try:
@@ -88,17 +102,40 @@ class _Slot:
         child.close()
         self.conn = parent
         self.task: Task | None = None
-        self.started = 0.0
+        self.given = 0.0
+        self.started: float | None = None
 
     def give(self, task: Task) -> None:
         self.task = task
-        self.started = time.monotonic()
+        self.given = time.monotonic()
+        self.started = None   # set when the worker answers STARTED
         self.conn.send(task)
+
+    def deadline(self, timeout_s: float | None) -> float:
+        """When this slot's plant is out of time (inf: never)."""
+        if self.started is None:
+            return self.given + START_LIMIT_S
+        return math.inf if timeout_s is None else self.started + timeout_s
+
+    def receive(self) -> tuple[dict[str, Any] | None, bool]:
+        """``(record or None, pipe broken)`` after reading every message waiting on the pipe."""
+        try:
+            while self.conn.poll():
+                msg = self.conn.recv()
+                if msg == STARTED:
+                    self.started = time.monotonic()
+                else:
+                    return msg, False
+        except (EOFError, OSError):
+            return None, True
+        return None, False
 
     def stop(self, hard: bool) -> None:
         if hard:
+            self._signal_group(signal.SIGTERM)
             self.proc.terminate()
             self.proc.join(2.0)
+            self._signal_group(signal.SIGKILL)
             if self.proc.is_alive():
                 self.proc.kill()
         else:
@@ -112,9 +149,21 @@ class _Slot:
             self.proc.join(1.0)
         self.conn.close()
 
+    def _signal_group(self, sig: int) -> None:
+        """Signal the worker's process group (the worker made itself its leader), if it has one."""
+        pid = self.proc.pid
+        if pid is None:
+            return
+        with contextlib.suppress(OSError):
+            if os.getpgid(pid) == pid:   # the worker is still our (unreaped) child: its pid is not reused
+                os.killpg(pid, sig)
+
 
 def run_local(tasks: Iterable[Task], jobs: int, timeout_s: float | None, on_result: OnResult) -> None:
-    """Run every task on ``jobs`` worker processes; call ``on_result(record)`` as each finishes."""
+    """Run every task on ``jobs`` worker processes; call ``on_result(record)`` as each finishes.
+
+    A plant's ``timeout_s`` counts from the moment its worker has it (see the module docstring).
+    """
     ctx = _context()
     pending = deque(tasks)
     slots: list[_Slot] = []
@@ -129,37 +178,38 @@ def run_local(tasks: Iterable[Task], jobs: int, timeout_s: float | None, on_resu
                 slots.append(s)
                 s.give(pending.popleft())
             busy = [s for s in slots if s.task is not None]
-            now = time.monotonic()
-            wait_s = None if timeout_s is None else max(0.0, min(s.started + timeout_s for s in busy) - now)
+            first = min(s.deadline(timeout_s) for s in busy)
+            wait_s = None if first == math.inf else max(0.0, first - time.monotonic())
             handles = [s.conn for s in busy] + [s.proc.sentinel for s in busy]
             ready = set(wait(handles, timeout=wait_s))
             for i, s in enumerate(slots):
                 if s.task is None:
                     continue
-                task, elapsed = s.task, time.monotonic() - s.started
-                if s.conn in ready or (s.proc.sentinel in ready and s.conn.poll()):
-                    try:
-                        rec = s.conn.recv()
-                    except (EOFError, OSError):
-                        rec = None
-                    if rec is not None:
-                        s.task = None
-                        on_result(rec)
-                        continue
-                if s.conn in ready or s.proc.sentinel in ready:  # died without a result
+                task = s.task
+                rec, broken = s.receive() if (s.conn in ready or s.proc.sentinel in ready) else (None, False)
+                if rec is not None:
+                    s.task = None
+                    on_result(rec)
+                    continue
+                now = time.monotonic()
+                if broken or s.proc.sentinel in ready:  # died without a result
                     s.proc.join(1.0)
                     code = s.proc.exitcode
                     s.task = None
                     s.stop(hard=True)
                     slots[i] = _Slot(ctx)
                     on_result(error_record(task, f"worker process died (exit code {code}) while "
-                                                 f"running this plant", elapsed))
-                elif timeout_s is not None and elapsed >= timeout_s:
+                                                 f"running this plant", now - (s.started or s.given)))
+                elif now >= s.deadline(timeout_s):
                     s.task = None
                     s.stop(hard=True)
                     slots[i] = _Slot(ctx)
-                    on_result(error_record(task, f"timed out after {timeout_s:g} s "
-                                                 f"(--timeout-per-plant); worker terminated", elapsed))
+                    if s.started is None:
+                        on_result(error_record(task, f"worker process did not take this plant within "
+                                                     f"{START_LIMIT_S:g} s; worker terminated", now - s.given))
+                    else:
+                        on_result(error_record(task, f"timed out after {timeout_s:g} s (--timeout-per-plant); "
+                                                     f"worker terminated", now - s.started))
     finally:
         for s in slots:
             s.stop(hard=s.task is not None)

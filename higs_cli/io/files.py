@@ -90,6 +90,7 @@ def parse_plant(data: dict, src: str, base_dir: Path) -> Plant:
                          "missing: a plant needs state_space, frd, or both (or transfer_function for state_space)")
 
     ss = halfs = None
+    notes: tuple[str, ...] = ()
     if data.get("state_space") is not None and data.get("transfer_function") is not None:
         raise InputError(src, "transfer_function", "give state_space or transfer_function, not both")
     if data.get("transfer_function") is not None:
@@ -99,7 +100,7 @@ def parse_plant(data: dict, src: str, base_dir: Path) -> Plant:
     elif isinstance(data.get("state_space"), dict) and "file" in data["state_space"]:
         from higs_cli.io.model_files import read_mat_state_space
 
-        ss = read_mat_state_space(data["state_space"], src, base_dir)
+        ss, notes = read_mat_state_space(data["state_space"], src, base_dir)
     elif data.get("state_space") is not None:
         ss, halfs = _parse_state_space(data["state_space"], src)
     precision = None
@@ -138,7 +139,8 @@ def parse_plant(data: dict, src: str, base_dir: Path) -> Plant:
             expect["design"] = e["design"]
     full_desc = desc if not source_doc else (desc + ("\n" if desc else "") + f"Source: {source_doc}")
     return Plant(name=name, ss=ss, frd=frd, precision=precision, description=full_desc.strip(),
-                 inputs=inputs, outputs=outputs, implementation=impl, expect=expect, source_file=src)
+                 inputs=inputs, outputs=outputs, implementation=impl, expect=expect, source_file=src,
+                 notes=notes)
 
 
 def _parse_state_space(obj: Any, src: str) -> tuple[StateSpace, dict[str, np.ndarray]]:
@@ -265,7 +267,8 @@ def parse_controller(data: dict, src: str) -> Controller:
     design = data.get("design") or {}
     if not isinstance(design, dict):
         raise InputError(src, "design", f"expected a mapping, got {describe_value(design)}")
-    ctrl = Controller(type=ctype, k_h=k_h, omega_h=omega_h, implementation=impl, name=name, extra=dict(design))
+    ctrl = Controller(type=ctype, k_h=k_h, omega_h=omega_h, implementation=impl, name=name, extra=dict(design),
+                      source_file=src)
     bad = ctrl.cascade_violations()
     if bad:
         raise InputError(src, "controller.omega_h", f"cascade NNI condition violated: {bad[0]}")
@@ -283,15 +286,21 @@ def _number_list(obj: Any, src: str, where: str, *, positive: bool) -> tuple[flo
     return tuple(out)
 
 
-def check_controller_fits(plant: Plant, ctrl: Controller, ctrl_src: str = "controller") -> None:
-    """The controller closes the plant's channels: raise InputError if the sizes do not fit."""
+def check_controller_fits(plant: Plant, ctrl: Controller, ctrl_src: str | None = None) -> None:
+    """The controller closes the plant's channels: raise InputError if the sizes do not fit.
+
+    Errors name ``ctrl_src``, else the file the controller was read from (``ctrl.source_file``).
+    """
+    src = ctrl_src or ctrl.source_file or "controller"
     p, m = plant.shape
     if p != m:
         raise InputError(plant.source_file or plant.name, "state_space",
                          f"a HIGS loop needs a square plant, got {p} outputs x {m} inputs")
     if ctrl.type in ("higs", "cascade_higs") and p != 1:
-        raise InputError(ctrl_src, "controller.type", f"{ctrl.type} is SISO but the plant has {p} channels; use multi_higs")
+        raise InputError(src, "controller.type", f"{ctrl.type} is SISO but the plant has {p} channels; use multi_higs")
     if ctrl.type == "multi_higs" and len(ctrl.k_h) != p:
-        raise InputError(ctrl_src, "controller.k_h", f"expected {p} gains (one per plant channel), got {len(ctrl.k_h)}")
-
-
+        raise InputError(src, "controller.k_h", f"expected {p} gains (one per plant channel), got {len(ctrl.k_h)}")
+    limit = ctrl.implementation.output_limit if ctrl.implementation is not None else None
+    if limit is not None and len(limit) not in (1, m):
+        raise InputError(src, "implementation.output_limit",
+                         f"expected 1 or {m} values (one per plant channel), got {len(limit)}")

@@ -227,7 +227,7 @@ def certify(plant: Plant) -> CertifyResult:
     """
     t_all = time.perf_counter()
     _square_or_fail(plant)
-    notes: list[str] = []
+    notes: list[str] = list(plant.notes)  # what reading the file did to the model (a descriptor E applied)
     frd_info = None
     frd_bands: tuple[ViolationBand, ...] = ()
     if plant.ss is None:

@@ -101,7 +101,10 @@ def _check_budget(plant: Plant, controller: Controller, scenario: Scenario, engi
             return  # the engine reports the missing rate
         rate = float(imp.sample_rate_hz)
     else:
+        from higs_cli.io.budget import check_continuous_input
         from higs_cli.sim.continuous import default_output_dt
+
+        check_continuous_input(scenario)  # before the engine builds the input segments
 
         try:
             rate = float(imp.sample_rate_hz) if imp.sample_rate_hz else 1.0 / default_output_dt(plant.ss, controller, scenario)
@@ -174,10 +177,11 @@ def simulate(plant: Plant, controller: Controller, scenario: Scenario, *, engine
         say("closed loop")
         try:
             cl = simulate_continuous(ss, controller, scenario, output_dt=dt, source=src)
-        except (np.linalg.LinAlgError, OverflowError) as exc:  # e.g. k_h = 1e300: Inf in the loop matrices
-            raise InputError(controller.name or "controller", "controller.k_h",
-                             f"the continuous engine cannot build this loop (gains {controller.k_h} make "
-                             f"its matrices non-finite: {exc})") from None
+        except (np.linalg.LinAlgError, OverflowError):  # e.g. k_h = 1e300: Inf in the loop matrices
+            raise InputError(controller.source_file or controller.name or "controller", "controller.k_h",
+                             f"expected gains whose continuous-time loop matrices are finite: k_h = "
+                             f"{', '.join(f'{k:g}' for k in controller.k_h)} times the plant's C and B "
+                             "overflows double precision") from None
         _check_finite(cl, "closed loop")
         if dt is None and cl.t.size > 1:
             dt = float(cl.t[1] - cl.t[0])

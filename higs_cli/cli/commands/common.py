@@ -19,6 +19,7 @@ ARGUMENT_OPTIONS: dict[str, tuple[str, ...]] = {
     "start_s": ("--start",),
     "scenario.duration_s": ("--duration",),
     "scenario.frequency_hz": ("--pulse-hz", "--frequency-hz"),
+    "scenario.f1_hz": ("--f1-hz",),
     "scenario.amplitude": ("--amplitude",),
     "scenario.x0": ("--x0",),
     "results_path": ("--results",),
