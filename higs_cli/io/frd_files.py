@@ -109,8 +109,8 @@ def _read_csv(path: Path, src: str) -> tuple[np.ndarray, np.ndarray]:
         with warnings.catch_warnings():  # a header-only file: our error, not numpy's warning line
             warnings.simplefilter("ignore")
             raw = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2, max_rows=MAX_POINTS + 1)
-    except ValueError as exc:
-        raise InputError(src, field, f"non-numeric data ({str(exc).splitlines()[0][:80]})") from None
+    except ValueError:
+        raise InputError(src, field, f"non-numeric data: {_first_non_number(path, cols)}") from None
     if raw.size == 0:
         raise InputError(src, field, "no data rows after the header")
     if raw.shape[0] > MAX_POINTS:
@@ -130,13 +130,36 @@ def _read_csv(path: Path, src: str) -> tuple[np.ndarray, np.ndarray]:
     return freq, resp
 
 
+def _first_non_number(path: Path, cols: list[str]) -> str:
+    """Where a CSV that numpy could not read as numbers goes wrong, in our words (row, column)."""
+    import csv
+
+    with path.open("r", encoding="utf-8", errors="replace", newline="") as fh:
+        for r, row in enumerate(csv.reader(fh), start=1):
+            if r == 1 or not row:
+                continue
+            if r > MAX_POINTS + 1:
+                break
+            for c, cell in enumerate(row):
+                try:
+                    float(cell)
+                except ValueError:
+                    name = f" ({cols[c]})" if c < len(cols) else ""
+                    return f"row {r}, column {c + 1}{name}: expected a number, got {cell.strip()[:40]!r}"
+            if len(row) != len(cols):
+                return f"row {r} has {len(row)} values but the header names {len(cols)}"
+    return "expected a number in every column of every row after the header"
+
+
 def _arrays_from(get, keys, src: str, path: Path) -> tuple[np.ndarray, np.ndarray]:
     field = f"frd.file ({path.name})"
     for k in ("frequency", "response"):
         if k not in keys:
             raise InputError(src, field, f"missing array '{k}' (expected 'frequency' (nf,) and 'response' (nf, p, m))")
-    freq = np.asarray(get("frequency"))
-    resp = np.asarray(get("response"))
+    import scipy.sparse as sp
+
+    # a MATLAB sparse vector reads as scipy.sparse: dense here (its size passed _check_inflated)
+    freq, resp = (v.toarray() if sp.issparse(v) else np.asarray(v) for v in (get("frequency"), get("response")))
     if freq.dtype.kind not in "fiu" or resp.dtype.kind not in "fiuc":
         raise InputError(src, field, "expected numeric arrays")
     freq = freq.astype(float).reshape(-1) if freq.ndim == 2 and 1 in freq.shape else freq.astype(float)

@@ -49,7 +49,8 @@ def read_input_csv(path: str | os.PathLike, m: int) -> tuple[np.ndarray, np.ndar
     try:  # regular files only, size checked first
         with open_input(p, src, "", max_bytes=MAX_FILE_BYTES, what="a CSV file") as raw, \
                 io.TextIOWrapper(raw, encoding="utf-8", newline="") as fh:
-            for r in csv.reader(fh):
+            reader = csv.reader(fh)
+            for r in reader:
                 if not r or (len(r) == 1 and not r[0].strip()):
                     continue  # blank lines are not rows
                 if head is None:
@@ -62,8 +63,12 @@ def read_input_csv(path: str | os.PathLike, m: int) -> tuple[np.ndarray, np.ndar
                 if len(buf) == 8192:  # a small Python buffer, then float64 chunks
                     chunks.append(np.array(buf, dtype=float))
                     buf = []
-    except (UnicodeDecodeError, csv.Error) as exc:
-        raise InputError(src, "", f"not a readable CSV file ({exc})") from None
+    except UnicodeDecodeError as exc:
+        raise InputError(src, "", f"not a readable CSV file: expected UTF-8 text, found the byte "
+                         f"0x{exc.object[exc.start]:02x}") from None
+    except csv.Error:  # the csv module's text names no row; ours does
+        raise InputError(src, f"row {reader.line_num}", "not a readable CSV row (a NUL byte, an unclosed quote "
+                         f"or a field longer than {csv.field_size_limit()} characters)") from None
     if head is None:
         raise InputError(src, "header", "expected a header line 't,w1,...', the file is empty")
     if n < 2:

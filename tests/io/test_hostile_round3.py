@@ -261,3 +261,43 @@ def test_sparse_matrix_too_large_is_refused_before_it_is_densified(tmp_path):
     (tmp_path / "huge.yaml").write_text("name: huge\nstate_space: {file: huge.mat}\n")
     line = one_line(higs("certify", tmp_path / "huge.yaml", cwd=tmp_path, timeout=120))
     assert "A: expected a square matrix with at most 2000 states, got 100000x100000" in line
+
+
+# ---------------------------------------------------------------- data files: our words, not the parser's
+@pytest.mark.parametrize("row, expected", [
+    ("2,abc,-0.2", "frd.file (d.csv): non-numeric data: row 3, column 2 (G11_re): expected a number, got 'abc'"),
+    ("2,0.4", "frd.file (d.csv): non-numeric data: row 3 has 2 values but the header names 3"),
+])
+def test_frd_csv_that_is_not_numbers_names_row_and_column(tmp_path, row, expected):
+    (tmp_path / "d.csv").write_text(f"frequency,G11_re,G11_im\n1,0.5,-0.1\n{row}\n3,0.1,-0.3\n")
+    (tmp_path / "f.yaml").write_text("name: f\nfrd: {file: d.csv}\n")
+    assert one_line(higs("certify", tmp_path / "f.yaml", cwd=tmp_path)) == f"higs: {tmp_path / 'f.yaml'}: {expected}"
+
+
+@pytest.mark.parametrize("body, expected", [
+    (b"0,1,1\n0.1,\xff,1\n", ": not a readable CSV file: expected UTF-8 text, found the byte 0xff"),
+    (b"0,1,1\n0.1,1," + b"1" * 200_000 + b"\n", ": row 3: not a readable CSV row (a NUL byte, an unclosed quote "
+                                                "or a field longer than 131072 characters)"),
+])
+def test_input_csv_that_the_csv_module_cannot_read_is_our_one_line(tmp_path, body, expected):
+    (tmp_path / "w.csv").write_bytes(b"t,w1,w2\n" + body)
+    r = higs("simulate", "mems_2dof", "--controller", "mems_2dof_paper", "--scenario", "file",
+             "--input-file", tmp_path / "w.csv", cwd=tmp_path)
+    assert one_line(r) == f"higs: {tmp_path / 'w.csv'}{expected}"
+
+
+def test_frd_mat_with_a_sparse_frequency_vector_reads_as_dense(tmp_path):
+    """MATLAB saves a sparse vector as sparse: the data are the same numbers, so the verdict and the
+    reported minimum of j(G - G*) agree with the dense file."""
+    import scipy.sparse as sp
+    from scipy.io import savemat
+
+    w = np.logspace(0, 4, 200)
+    G = (1.0 / (100.0**2 - w**2 + 2j * 0.02 * 100.0 * w)).reshape(-1, 1, 1)   # a damped mode: NI
+    for kind, freq in (("dense", w[None, :]), ("sparse", sp.csc_matrix(w[None, :]))):
+        (tmp_path / kind).mkdir()
+        savemat(tmp_path / kind / "d.mat", {"frequency": freq, "response": G})
+        (tmp_path / kind / "f.yaml").write_text("name: f\nfrd: {file: d.mat, frequency_unit: rad/s}\n")
+    (code_d, res_d), (code_s, res_s) = (_certify(tmp_path / k / "f.yaml", tmp_path) for k in ("dense", "sparse"))
+    assert (code_s, res_s["verdict"]) == (code_d, res_d["verdict"]) == (0, "ni")
+    assert res_s["frd"]["min_lambda"] == res_d["frd"]["min_lambda"]
