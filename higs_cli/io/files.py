@@ -31,6 +31,9 @@ from higs_cli.io.yaml_fields import (
 from higs_cli.plant import FrequencyData, Implementation, Plant, Precision, StateSpace
 
 MAX_STATES = 2000
+# the largest matrix entry accepted: squared norms of n x n matrices with such entries (n <= MAX_STATES)
+# stay finite in double precision (1e300 * 4e6 < 1.8e308); beyond it the analysis overflows
+MAX_ENTRY = 1e150
 
 PLANT_KEYS = ("name", "description", "source", "state_space", "transfer_function", "precision", "frd",
               "inputs", "outputs", "implementation", "expect")
@@ -103,6 +106,13 @@ def parse_plant(data: dict, src: str, base_dir: Path) -> Plant:
         ss, notes = read_mat_state_space(data["state_space"], src, base_dir)
     elif data.get("state_space") is not None:
         ss, halfs = _parse_state_space(data["state_space"], src)
+    if ss is not None:
+        mat_file = data["state_space"].get("file") if isinstance(data.get("state_space"), dict) else None
+        for key in ("A", "B", "C", "D"):
+            where = (f"state_space.{key}" if mat_file is None and data.get("transfer_function") is None else
+                     f"state_space.file ({Path(str(mat_file)).name}): {key}" if mat_file is not None else
+                     f"transfer_function (its realization's {key})")
+            check_entries(getattr(ss, key), src, where)
     precision = None
     if data.get("precision") is not None:
         if ss is None:
@@ -207,6 +217,14 @@ def _parse_frd(obj: Any, src: str, base_dir: Path) -> FrequencyData:
     omega.setflags(write=False)
     resp.setflags(write=False)
     return FrequencyData(omega_rad_s=omega, response=resp, source=str(path))
+
+
+def check_entries(arr: np.ndarray, src: str, field: str) -> None:
+    """Refuse a matrix with an entry beyond :data:`MAX_ENTRY` in magnitude (InputError naming ``field``)."""
+    big = float(np.max(np.abs(arr), initial=0.0))
+    if big > MAX_ENTRY:
+        raise InputError(src, field, f"expected entries of magnitude at most {MAX_ENTRY:g} (larger ones overflow "
+                         f"double precision in the analysis; rescale the units), got {big:.3g}")
 
 
 # ---------------------------------------------------------------- controller files

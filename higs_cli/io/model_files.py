@@ -136,9 +136,12 @@ def _dense(value: Any, shape: tuple[int, ...], src: str, field: str) -> np.ndarr
 def _apply_descriptor(E: np.ndarray, A: np.ndarray, B: np.ndarray, src: str,
                       field: str) -> tuple[np.ndarray, np.ndarray, tuple[str, ...]]:
     """``(E^-1 A, E^-1 B, notes)``; InputError naming ``E`` when E is singular at double precision."""
+    from higs_cli.io.files import MAX_ENTRY, check_entries
+
     n = A.shape[0]
     if np.array_equal(E, np.eye(n)):
         return A, B, ()
+    check_entries(E, src, field)
     sv = np.linalg.svd(E, compute_uv=False)
     tol = sv[0] * n * np.finfo(float).eps
     if not sv[-1] > tol:
@@ -156,8 +159,12 @@ def _apply_descriptor(E: np.ndarray, A: np.ndarray, B: np.ndarray, src: str,
 
         lu = scipy.linalg.lu_factor(E, check_finite=False)
         A2, B2 = scipy.linalg.lu_solve(lu, A, check_finite=False), scipy.linalg.lu_solve(lu, B, check_finite=False)
-    if not (np.all(np.isfinite(A2)) and np.all(np.isfinite(B2))):
-        raise InputError(src, field, f"E^-1 A or E^-1 B overflows double precision (condition number of E {cond:.3g})")
+    with np.errstate(invalid="ignore"):
+        big = max(float(np.max(np.abs(A2), initial=0.0)), float(np.max(np.abs(B2), initial=0.0)))
+    if not big <= MAX_ENTRY:   # also NaN
+        raise InputError(src, field, f"expected an E whose inverse keeps A and B in double precision range: "
+                         f"E^-1 A and E^-1 B reach {big:.3g} (at most {MAX_ENTRY:g}; condition number "
+                         f"of E {cond:.3g})")
     return A2, B2, (f"descriptor matrix E of the MAT file applied: A := E^-1 A, B := E^-1 B "
                     f"(condition number of E {cond:.3g})",)
 
@@ -171,7 +178,14 @@ def _mat_directory(path: Path, src: str, field: str) -> dict[str, tuple[int, ...
         raise InputError(src, field, f"{path.name} is a MATLAB v7.3 (HDF5) file; save it with -v7") from None
     except Exception as exc:
         raise InputError(src, field, f"not a readable .mat file ({type(exc).__name__})") from None
+    for name, _shape, cls in entries:
+        if name in MAT_MATRICES and cls not in NUMERIC_CLASSES:
+            raise InputError(src, f"{field} ({path.name}): {name}", f"expected a numeric matrix, got a MATLAB {cls}")
     return {name: tuple(int(s) for s in shape) for name, shape, _cls in entries}
+
+
+# MATLAB classes a matrix may be saved as (whosmat names them); struct, cell, char, ... are refused
+NUMERIC_CLASSES = frozenset({"double", "single", "logical", "sparse", *(f"{u}int{b}" for u in ("", "u") for b in (8, 16, 32, 64))})
 
 
 def _check_shapes(shapes: dict[str, tuple[int, ...]], src: str, where: str) -> int:

@@ -301,3 +301,31 @@ def test_frd_mat_with_a_sparse_frequency_vector_reads_as_dense(tmp_path):
     (code_d, res_d), (code_s, res_s) = (_certify(tmp_path / k / "f.yaml", tmp_path) for k in ("dense", "sparse"))
     assert (code_s, res_s["verdict"]) == (code_d, res_d["verdict"]) == (0, "ni")
     assert res_s["frd"]["min_lambda"] == res_d["frd"]["min_lambda"]
+
+
+# ---------------------------------------------------------------- entries beyond double precision's range
+def test_plant_entries_that_overflow_the_analysis_are_refused_naming_the_matrix(tmp_path):
+    """4e300 in A made certify end in numpy's "SVD did not converge" traceback."""
+    (tmp_path / "p.yaml").write_text("name: big\nstate_space:\n  A: [[0, 1], [-4e300, -4e299]]\n"
+                                     "  B: [[0], [1]]\n  C: [[1, 0]]\n")
+    line = one_line(higs("certify", tmp_path / "p.yaml", cwd=tmp_path))
+    assert line == (f"higs: {tmp_path / 'p.yaml'}: state_space.A: expected entries of magnitude at most 1e+150 "
+                    "(larger ones overflow double precision in the analysis; rescale the units), got 4e+300")
+
+
+@pytest.mark.parametrize("E, expected", [
+    (np.eye(8) * 1e-300, "E: expected an E whose inverse keeps A and B in double precision range"),
+    (np.diag([1e308] + [1.0] * 7), "E: expected entries of magnitude at most 1e+150"),
+])
+def test_descriptor_E_that_throws_A_out_of_range_is_refused_naming_E(tmp_path, E, expected):
+    A, B, C = modal(4, 1, seed=10)
+    plant = _write_mat(tmp_path, "p", {"A": A, "B": B, "C": C, "E": E}, sparse=False)
+    assert one_line(higs("certify", plant, cwd=tmp_path)).startswith(f"higs: {plant}: state_space.file (p.mat): {expected}")
+
+
+@pytest.mark.parametrize("value, cls", [({"x": 1.0}, "struct"), ("text", "char"), (np.array([[np.eye(2)]], dtype=object), "cell")])
+def test_mat_variable_that_is_not_a_numeric_matrix_is_named_with_its_class(tmp_path, value, cls):
+    A, B, C = modal(1, 1, seed=11)
+    plant = _write_mat(tmp_path, "p", {"A": value, "B": B, "C": C}, sparse=False)
+    assert one_line(higs("certify", plant, cwd=tmp_path)) == \
+        f"higs: {plant}: state_space.file (p.mat): A: expected a numeric matrix, got a MATLAB {cls}"
