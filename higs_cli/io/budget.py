@@ -234,3 +234,48 @@ def check_continuous_input(scenario: Any) -> None:
                             f"of the input); at most {max_switches:.3g} per run: the largest accepted "
                             f"value is {floor3(max(0.0, max_switches - others) / per_hz):g} Hz at this "
                             "duration (or use the discrete engine)")
+
+
+# Guard-sampling steps per run of the continuous engine. Its step is at most 2 N_FINE / ||M||_1
+# (the Taylor conditioning bound of higs_cli.sim.continuous), so T ||M||_1 / (2 N_FINE) is a LOWER
+# bound on the steps a run takes: refusing past it never refuses a run that would fit. A sanity
+# bound far above any physical loop (the MEMS loop takes about 3e4 steps in 0.2 s): it stops the
+# absurd ones (omega_h = 1e300: 1e300 steps, which overflow instead of ending) before they start.
+MAX_CONTINUOUS_STEPS = 1e9
+
+
+def check_continuous_steps(ss: Any, controller: Any, scenario: Any) -> None:
+    """Refuse a continuous-engine run whose loop is so fast that the guard steps it needs over the
+    duration pass :data:`MAX_CONTINUOUS_STEPS` (or overflow), naming the gains that make it fast.
+
+    Raises
+    ------
+    InputError
+        ``controller.omega_h`` / ``controller.k_h`` of the controller file, with the loop's norm.
+    """
+    import numpy as np
+
+    from higs_cli.errors import InputError
+    from higs_cli.sim.continuous_model import N_FINE, LoopModel
+
+    if controller is None:
+        return
+    from higs_cli.sim.trajectory import MODE_GAIN, MODE_INTEGRATOR
+
+    model = LoopModel.build(ss, controller, scenario)
+    with np.errstate(over="ignore", invalid="ignore"):
+        norms = {modes: model.mode(modes).norm1 for modes in model._probe_modes()}
+        norm = max(norms.values())
+        steps = float(scenario.duration_s) * norm / (2 * N_FINE)
+    if steps <= MAX_CONTINUOUS_STEPS:   # False for NaN/inf too
+        return
+    # all elements in integrator mode: the norm omega_h sets; in gain mode: the one k_h sets
+    by_omega, by_gain = norms[(MODE_INTEGRATOR,) * model.nh], norms[(MODE_GAIN,) * model.nh]
+    if not np.isfinite(by_gain):
+        return  # k_h overflows the loop matrices: the engine refuses that, naming controller.k_h
+    src = getattr(controller, "source_file", "") or getattr(controller, "name", "") or "controller"
+    raise InputError(src, "controller.omega_h" if not by_gain >= by_omega else "controller.k_h", f"expected a loop the continuous engine can step through: with "
+                     f"k_h = {', '.join(f'{k:g}' for k in controller.k_h)} and omega_h = "
+                     f"{', '.join(f'{w:g}' for w in controller.omega_h)} the loop matrix has norm {norm:.3g} /s, "
+                     f"so {scenario.duration_s:g} s needs more than {steps:.3g} steps (at most "
+                     f"{MAX_CONTINUOUS_STEPS:.3g}; or use the discrete engine)")

@@ -101,10 +101,11 @@ def _check_budget(plant: Plant, controller: Controller, scenario: Scenario, engi
             return  # the engine reports the missing rate
         rate = float(imp.sample_rate_hz)
     else:
-        from higs_cli.io.budget import check_continuous_input
+        from higs_cli.io.budget import check_continuous_input, check_continuous_steps
         from higs_cli.sim.continuous import default_output_dt
 
         check_continuous_input(scenario)  # before the engine builds the input segments
+        check_continuous_steps(plant.ss, controller, scenario)
 
         try:
             rate = float(imp.sample_rate_hz) if imp.sample_rate_hz else 1.0 / default_output_dt(plant.ss, controller, scenario)

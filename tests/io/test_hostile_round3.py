@@ -329,3 +329,17 @@ def test_mat_variable_that_is_not_a_numeric_matrix_is_named_with_its_class(tmp_p
     plant = _write_mat(tmp_path, "p", {"A": value, "B": B, "C": C}, sparse=False)
     assert one_line(higs("certify", plant, cwd=tmp_path)) == \
         f"higs: {plant}: state_space.file (p.mat): A: expected a numeric matrix, got a MATLAB {cls}"
+
+
+@pytest.mark.parametrize("old, new, field", [
+    ("omega_h: [11516, 11560]", "omega_h: [1e300, 11560]", "controller.omega_h"),   # was numpy's overflow warnings
+    ("k_h: [0.5617, 0.6003]", "k_h: [1e100, 0.6003]", "controller.k_h"),
+])
+def test_continuous_engine_refuses_a_loop_too_fast_to_step_through(tmp_path, old, new, field):
+    """The engine's step is at most 2 * 16 / ||M||_1, so T ||M||_1 / 32 steps is a lower bound on
+    the work; 1e199 or more of them is refused before the run, naming the gain that sets ||M||."""
+    ctrl = _controller(tmp_path, old, new)
+    r = higs("simulate", "mems_2dof", "--controller", ctrl, "--engine", "continuous", cwd=tmp_path)
+    line = one_line(r)
+    assert line.startswith(f"higs: {ctrl}: {field}: expected a loop the continuous engine can step through")
+    assert "Warning" not in r.stderr
