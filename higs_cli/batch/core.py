@@ -85,7 +85,7 @@ class BatchResult:
 def public_record(rec: dict[str, Any]) -> dict[str, Any]:
     """The ``--json`` entry of a plant (the JSON line minus bookkeeping)."""
     keep = ("plant_file", "name", "verdict", "expected_verdict", "status", "error", "steps",
-            "numbers", "seconds", "hash", "resumed", "host", "warnings")
+            "numbers", "seconds", "hash", "resumed", "host", "warnings", "notes")
     return {k: rec.get(k) for k in keep}
 
 

@@ -202,6 +202,7 @@ def _run_plant(task: Task, path: str) -> dict[str, Any]:
         return rec
     rec["name"] = plant.name
     rec["expected_verdict"] = plant.expect.get("verdict")
+    rec["notes"] = list(plant.notes)  # what reading the file did to the model (a descriptor E applied)
     context: dict[str, Any] = {"_skipped": set()}
     for name in task.steps:
         t0 = time.perf_counter()

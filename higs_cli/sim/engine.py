@@ -152,7 +152,7 @@ def simulate(plant: Plant, controller: Controller, scenario: Scenario, *, engine
     ss = plant.ss
     imp = plant.implementation.merged(controller.implementation).merged(implementation)
     say = progress or (lambda _msg: None)
-    notes: list[str] = []
+    notes: list[str] = list(plant.notes)  # what reading the file did to the model (a descriptor E applied)
     _check_budget(plant, controller, scenario, engine, implementation, imp,
                   dict(certificate_Y=certificate_Y, loop_certificate=loop_certificate))
     if engine == "discrete":

@@ -210,6 +210,10 @@ def test_invertible_descriptor_E_is_applied_and_said(tmp_path, sparse):
     assert not any("descriptor" in n for n in res_p["notes"])
     r = higs("certify", desc, cwd=tmp_path)
     assert "note: descriptor matrix E of the MAT file applied: A := E^-1 A, B := E^-1 B" in r.stdout
+    r = higs("batch", desc, "--jobs", 0, "-q", "--json", tmp_path / "b.json", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    row, = json.loads((tmp_path / "b.json").read_text())["plants"]
+    assert row["verdict"] == "strictly_ni" and row["notes"] == [n for n in res_e["notes"] if n.startswith("descriptor")]
 
 
 def test_diagonal_descriptor_E_divides_the_rows(tmp_path):
