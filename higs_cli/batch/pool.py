@@ -35,6 +35,7 @@ from higs_cli.batch.worker import Task, error_record, run_plant
 OnResult = Callable[[dict[str, Any]], None]
 PRELOAD = ["higs_cli.batch.preload"]
 STARTED = "started"     # a worker's answer when it has received its plant (the clock starts)
+STAGE = "stage"         # (STAGE, name): the worker starts loading the plant or one of its steps
 # a worker that has not taken its plant after this long is stuck (its start-up is done before
 # it gets a plant: the forkserver preloads the heavy modules before it forks a worker)
 START_LIMIT_S = 120.0
@@ -84,11 +85,17 @@ def _worker_main(conn: Any) -> None:
             conn.send(STARTED)
         except (BrokenPipeError, OSError):
             return
-        rec = run_plant(task)
+        rec = run_plant(task, progress=lambda stage: _tell(conn, (STAGE, stage)))
         try:
             conn.send(rec)
         except (BrokenPipeError, OSError):
             return
+
+
+def _tell(conn: Any, msg: Any) -> None:
+    """Send ``msg`` to the parent; a parent that is gone ends the plant's run at its next send."""
+    with contextlib.suppress(BrokenPipeError, OSError):
+        conn.send(msg)
 
 
 class _Slot:
@@ -104,11 +111,13 @@ class _Slot:
         self.task: Task | None = None
         self.given = 0.0
         self.started: float | None = None
+        self.stage = ""
 
     def give(self, task: Task) -> None:
         self.task = task
         self.given = time.monotonic()
         self.started = None   # set when the worker answers STARTED
+        self.stage = ""       # what the worker said it is doing (load, a step)
         self.conn.send(task)
 
     def deadline(self, timeout_s: float | None) -> float:
@@ -124,6 +133,8 @@ class _Slot:
                 msg = self.conn.recv()
                 if msg == STARTED:
                     self.started = time.monotonic()
+                elif isinstance(msg, tuple) and msg[:1] == (STAGE,):
+                    self.stage = str(msg[1])
                 else:
                     return msg, False
         except (EOFError, OSError):
@@ -208,8 +219,9 @@ def run_local(tasks: Iterable[Task], jobs: int, timeout_s: float | None, on_resu
                         on_result(error_record(task, f"worker process did not take this plant within "
                                                      f"{START_LIMIT_S:g} s; worker terminated", now - s.given))
                     else:
-                        on_result(error_record(task, f"timed out after {timeout_s:g} s (--timeout-per-plant); "
-                                                     f"worker terminated", now - s.started))
+                        stage = f" in {s.stage}" if s.stage else ""
+                        on_result(error_record(task, f"timed out after {timeout_s:g} s{stage} "
+                                                     f"(--timeout-per-plant); worker terminated", now - s.started))
     finally:
         for s in slots:
             s.stop(hard=s.task is not None)

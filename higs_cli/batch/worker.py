@@ -69,8 +69,11 @@ def _exc_message(exc: BaseException) -> str:
     return text if type(exc).__module__.startswith("higs") else f"{type(exc).__name__}: {text}"
 
 
-def run_plant(task: Task) -> dict[str, Any]:
+def run_plant(task: Task, progress: Callable[[str], None] | None = None) -> dict[str, Any]:
     """Load the plant and run ``task.steps`` in order; the record says what happened.
+
+    ``progress(stage)`` is called as each stage starts (``load``, then each step's name): the
+    local executor reports the stage a timed-out plant was in.
 
     Python warnings raised meanwhile go into the record (``warnings``, deduplicated) instead of
     the terminal, where they would interleave with other plants' output (main thread only).
@@ -81,12 +84,12 @@ def run_plant(task: Task) -> dict[str, Any]:
     if task.payload and not Path(task.plant_path).is_file():
         return _run_shipped(task)
     if threading.current_thread() is not threading.main_thread():
-        rec = _run_plant(task, task.plant_path)  # catch_warnings is not thread-safe (Dask threads)
+        rec = _run_plant(task, task.plant_path, progress)  # catch_warnings is not thread-safe (Dask threads)
         rec["warnings"] = []
         return rec
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        rec = _run_plant(task, task.plant_path)
+        rec = _run_plant(task, task.plant_path, progress)
     seen: list[str] = []
     for w in caught:
         text = f"{w.category.__name__}: {w.message}"
@@ -173,7 +176,7 @@ def _run_shipped(task: Task) -> dict[str, Any]:
     return json.loads(text)
 
 
-def _run_plant(task: Task, path: str) -> dict[str, Any]:
+def _run_plant(task: Task, path: str, progress: Callable[[str], None] | None = None) -> dict[str, Any]:
     from higs_cli.batch.steps import STEPS, StepSkipped
     from higs_cli.errors import InputError, NegativeResult
     from higs_cli.io.files import load_plant
@@ -186,7 +189,9 @@ def _run_plant(task: Task, path: str) -> dict[str, Any]:
 
     rec["higs_version"] = __version__
     funcs = task.step_funcs or STEPS
+    say = progress or (lambda _stage: None)
     try:
+        say("load")
         _apply_hook(task)
         _hash_files(rec, path)
         t0 = time.perf_counter()
@@ -205,6 +210,7 @@ def _run_plant(task: Task, path: str) -> dict[str, Any]:
     rec["notes"] = list(plant.notes)  # what reading the file did to the model (a descriptor E applied)
     context: dict[str, Any] = {"_skipped": set()}
     for name in task.steps:
+        say(name)
         t0 = time.perf_counter()
         entry: dict[str, Any] = {"status": "ok", "numbers": {}, "message": None}
         try:

@@ -70,7 +70,7 @@ def test_batch_plant_past_its_timeout_is_a_timed_out_error_row_and_exit_1(tmp_pa
     rows = {p["name"] or Path(p["plant_file"]).stem: p for p in json.loads((tmp_path / "out.json").read_text())["plants"]}
     slow = rows["slow"]
     assert slow["status"] == "error" and slow["verdict"] is None, slow
-    assert slow["error"].startswith(f"timed out after {timeout} s"), slow["error"]
+    assert slow["error"].startswith(f"timed out after {timeout} s in certify (--timeout-per-plant)"), slow["error"]
     assert timeout <= slow["seconds"] < timeout + 30
     for name in fast:
         assert rows[name]["status"] == "pass", rows[name]   # its verdict matched its expectation
