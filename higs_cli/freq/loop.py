@@ -139,7 +139,7 @@ def controller_df(ctrl: Controller, omega: np.ndarray, *, sample_rate_hz: float 
     w = np.asarray(omega, dtype=float)
     if ctrl.type == "cascade_higs":
         if sample_rate_hz:
-            raise InputError("controller", "implementation.sample_rate_hz",
+            raise InputError(ctrl.source_file or "controller", "implementation.sample_rate_hz",
                              "the sampled describing function is available for higs and multi_higs only")
         k1, k2 = ctrl.k_h
         w1, w2 = ctrl.omega_h

@@ -347,3 +347,11 @@ def test_continuous_engine_refuses_a_loop_too_fast_to_step_through(tmp_path, old
     line = one_line(r)
     assert line.startswith(f"higs: {ctrl}: {field}: expected a loop the continuous engine can step through")
     assert "Warning" not in r.stderr
+
+
+def test_freq_of_a_sampled_cascade_names_the_controller_file(tmp_path):
+    ctrl = tmp_path / "casc.yaml"
+    ctrl.write_text("controller: {type: cascade_higs, k_h: [1.0, 0.5], omega_h: [100, 100]}\n"
+                    "implementation: {sample_rate_hz: 10000}\n")
+    line = one_line(higs("freq", "undamped_oscillator", "--controller", ctrl, cwd=tmp_path))
+    assert line.startswith(f"higs: {ctrl}: implementation.sample_rate_hz: the sampled describing function")
