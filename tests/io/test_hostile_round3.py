@@ -355,3 +355,25 @@ def test_freq_of_a_sampled_cascade_names_the_controller_file(tmp_path):
                     "implementation: {sample_rate_hz: 10000}\n")
     line = one_line(higs("freq", "undamped_oscillator", "--controller", ctrl, cwd=tmp_path))
     assert line.startswith(f"higs: {ctrl}: implementation.sample_rate_hz: the sampled describing function")
+
+
+def test_batch_timeout_counts_each_plants_own_work_not_its_wait_in_the_queue(tmp_path):
+    """One worker, three plants of 1.2 s each (the test hook sleeps while loading) and a timeout of
+    2.5 s: together they take 3.6 s, each alone less than its timeout, so all pass; a fourth plant
+    of 6 s is timed out in its load stage."""
+    import os
+
+    lib = tmp_path / "lib"
+    lib.mkdir()
+    names = ("chain2_collocated", "undamped_oscillator", "sign_flipped", "beam_pinned_5modes")
+    for name in names:
+        (lib / f"{name}.yaml").write_bytes((plants_dir() / f"{name}.yaml").read_bytes())
+    hook = {"sleep": {**{n: 1.2 for n in names[:3]}, names[3]: 6.0}}
+    r = subprocess.run([sys.executable, "-m", "higs_cli", "batch", str(lib), "--jobs", "1", "--timeout-per-plant", "2.5",
+                        "-q", "--json", str(tmp_path / "out.json")], capture_output=True, text=True, cwd=tmp_path,
+                       timeout=300, env={**os.environ, "HIGS_BATCH_TEST_HOOK": json.dumps(hook)})
+    assert r.returncode == 1, r.stderr
+    rows = {p["name"] or Path(p["plant_file"]).stem: p for p in json.loads((tmp_path / "out.json").read_text())["plants"]}
+    for name in names[:3]:
+        assert rows[name]["status"] == "pass" and rows[name]["seconds"] >= 1.2, rows[name]
+    assert rows[names[3]]["error"].startswith("timed out after 2.5 s in load (--timeout-per-plant)")
