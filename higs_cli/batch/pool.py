@@ -5,8 +5,8 @@ preloaded, so a replacement worker starts in milliseconds; ``spawn`` where forks
 Each worker takes one plant at a time over a pipe and answers :data:`STARTED` as soon as it has
 the plant: the timeout counts from that moment (the plant's own work: loading, hashing and every
 step), never the worker's start-up or the wait in the queue. A plant that exceeds it has its
-worker's whole process group (the worker and any helper process a step started) terminated
-(SIGTERM, then SIGKILL) and replaced, and becomes an error row ``timed out``; a worker that dies
+worker's whole process group (the worker and any helper process a step started) killed and
+replaced, and becomes an error row ``timed out``; a worker that dies
 (crash, OOM kill) or does not take its plant within :data:`START_LIMIT_S` turns its plant into an
 error row. The other plants go on.
 
@@ -143,10 +143,9 @@ class _Slot:
 
     def stop(self, hard: bool) -> None:
         if hard:
-            self._signal_group(signal.SIGTERM)
+            self._kill_group()
             self.proc.terminate()
             self.proc.join(2.0)
-            self._signal_group(signal.SIGKILL)
             if self.proc.is_alive():
                 self.proc.kill()
         else:
@@ -160,14 +159,16 @@ class _Slot:
             self.proc.join(1.0)
         self.conn.close()
 
-    def _signal_group(self, sig: int) -> None:
-        """Signal the worker's process group (the worker made itself its leader), if it has one."""
+    def _kill_group(self) -> None:
+        """SIGKILL the worker's process group (the worker made itself its leader): the worker and
+        the helper processes its steps started. Only while the worker runs (its pid is its own,
+        the same check multiprocessing makes before it signals a process)."""
         pid = self.proc.pid
-        if pid is None:
+        if pid is None or self.proc.exitcode is not None:
             return
         with contextlib.suppress(OSError):
-            if os.getpgid(pid) == pid:   # the worker is still our (unreaped) child: its pid is not reused
-                os.killpg(pid, sig)
+            if os.getpgid(pid) == pid:
+                os.killpg(pid, signal.SIGKILL)
 
 
 def run_local(tasks: Iterable[Task], jobs: int, timeout_s: float | None, on_result: OnResult) -> None:
