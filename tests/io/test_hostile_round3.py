@@ -48,14 +48,14 @@ def modal(n_modes: int, ports: int, seed: int):
 
 # ---------------------------------------------------------------- batch timeouts
 def test_batch_plant_past_its_timeout_is_a_timed_out_error_row_and_exit_1(tmp_path):
-    """A plant that is slow in its own work (a 1000-state dense realization: certify takes minutes)
+    """A plant that is slow in its own work (a 1400-state dense realization: certify takes minutes)
     becomes an error row `timed out`, the run exits 1; the fast plants beside it, which wait in the
     queue and start after it, pass (their clock starts when their worker takes them)."""
     from scipy.io import savemat
 
     lib = tmp_path / "lib"
     lib.mkdir()
-    A, B, C = modal(500, 1, seed=1)
+    A, B, C = modal(700, 1, seed=1)
     Q, _ = np.linalg.qr(np.random.default_rng(2).standard_normal((A.shape[0],) * 2))
     savemat(lib / "slow.mat", {"A": Q @ A @ Q.T, "B": Q @ B, "C": C @ Q.T})  # dense: no modal shortcut
     (lib / "slow.yaml").write_text("name: slow\nstate_space: {file: slow.mat}\n")
