@@ -244,9 +244,11 @@ def check_continuous_input(scenario: Any) -> None:
 MAX_CONTINUOUS_STEPS = 1e9
 
 
-def check_continuous_steps(ss: Any, controller: Any, scenario: Any) -> None:
+def check_continuous_steps(ss: Any, controller: Any, scenario: Any, source: str = "plant") -> None:
     """Refuse a continuous-engine run whose loop is so fast that the guard steps it needs over the
     duration pass :data:`MAX_CONTINUOUS_STEPS` (or overflow), naming the gains that make it fast.
+
+    ``source`` (the plant file) is named when the loop cannot be built at all (``D != 0``).
 
     Raises
     ------
@@ -262,7 +264,7 @@ def check_continuous_steps(ss: Any, controller: Any, scenario: Any) -> None:
         return
     from higs_cli.sim.trajectory import MODE_GAIN, MODE_INTEGRATOR
 
-    model = LoopModel.build(ss, controller, scenario)
+    model = LoopModel.build(ss, controller, scenario, source=source)
     with np.errstate(over="ignore", invalid="ignore"):
         norms = {modes: model.mode(modes).norm1 for modes in model._probe_modes()}
         norm = max(norms.values())

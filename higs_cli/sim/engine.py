@@ -105,7 +105,7 @@ def _check_budget(plant: Plant, controller: Controller, scenario: Scenario, engi
         from higs_cli.sim.continuous import default_output_dt
 
         check_continuous_input(scenario)  # before the engine builds the input segments
-        check_continuous_steps(plant.ss, controller, scenario)
+        check_continuous_steps(plant.ss, controller, scenario, source=plant.source_file or plant.name)
 
         try:
             rate = float(imp.sample_rate_hz) if imp.sample_rate_hz else 1.0 / default_output_dt(plant.ss, controller, scenario)

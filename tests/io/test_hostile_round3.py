@@ -377,3 +377,12 @@ def test_batch_timeout_counts_each_plants_own_work_not_its_wait_in_the_queue(tmp
     for name in names[:3]:
         assert rows[name]["status"] == "pass" and rows[name]["seconds"] >= 1.2, rows[name]
     assert rows[names[3]]["error"].startswith("timed out after 2.5 s in load (--timeout-per-plant)")
+
+
+def test_continuous_closed_loop_with_feedthrough_names_the_plant_file(tmp_path):
+    (tmp_path / "d.yaml").write_text("name: d\nstate_space: {A: [[0, 1], [-4, -0.4]], B: [[0], [1]], C: [[1, 0]], "
+                                     "D: [[0.1]]}\n")
+    (tmp_path / "c.yaml").write_text("controller: {type: higs, k_h: 0.5, omega_h: 100}\n")
+    line = one_line(higs("simulate", tmp_path / "d.yaml", "--controller", tmp_path / "c.yaml", "--engine", "continuous",
+                         cwd=tmp_path))
+    assert line.startswith(f"higs: {tmp_path / 'd.yaml'}: state_space.D: the continuous engine needs D = 0")
