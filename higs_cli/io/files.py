@@ -22,6 +22,7 @@ from higs_cli.io.yaml_fields import (
     as_matrix,
     as_names,
     as_number,
+    check_entries,
     check_keys,
     describe_value,
     parse_implementation,
@@ -32,9 +33,6 @@ from higs_cli.plant import FrequencyData, Implementation, Plant, Precision, Stat
 from higs_cli.verdicts import Verdict
 
 MAX_STATES = 2000
-# the largest matrix entry accepted: squared norms of n x n matrices with such entries (n <= MAX_STATES)
-# stay finite in double precision (1e300 * 4e6 < 1.8e308); beyond it the analysis overflows
-MAX_ENTRY = 1e150
 
 PLANT_KEYS = ("name", "description", "source", "state_space", "transfer_function", "precision", "frd",
               "inputs", "outputs", "implementation", "expect")
@@ -229,13 +227,6 @@ def _parse_frd(obj: Any, src: str, base_dir: Path) -> FrequencyData:
     resp.setflags(write=False)
     return FrequencyData(omega_rad_s=omega, response=resp, source=str(path))
 
-
-def check_entries(arr: np.ndarray, src: str, field: str) -> None:
-    """Refuse a matrix with an entry beyond :data:`MAX_ENTRY` in magnitude (InputError naming ``field``)."""
-    big = float(np.max(np.abs(arr), initial=0.0))
-    if big > MAX_ENTRY:
-        raise InputError(src, field, f"expected entries of magnitude at most {MAX_ENTRY:g} (larger ones overflow "
-                         f"double precision in the analysis; rescale the units), got {big:.3g}")
 
 
 # ---------------------------------------------------------------- controller files

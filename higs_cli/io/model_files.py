@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from higs_cli.errors import ArgumentError, InputError
-from higs_cli.io.yaml_fields import MAX_PORTS, check_keys, describe_value, require_mapping
+from higs_cli.io.yaml_fields import MAX_ENTRY, MAX_PORTS, check_entries, check_keys, describe_value, require_mapping
 from higs_cli.plant import StateSpace
 
 MAX_STATES = 2000
@@ -136,8 +136,6 @@ def _dense(value: Any, shape: tuple[int, ...], src: str, field: str) -> np.ndarr
 def _apply_descriptor(E: np.ndarray, A: np.ndarray, B: np.ndarray, src: str,
                       field: str) -> tuple[np.ndarray, np.ndarray, tuple[str, ...]]:
     """``(E^-1 A, E^-1 B, notes)``; InputError naming ``E`` when E is singular at double precision."""
-    from higs_cli.io.files import MAX_ENTRY, check_entries
-
     n = A.shape[0]
     if np.array_equal(E, np.eye(n)):
         return A, B, ()

@@ -242,3 +242,14 @@ def parse_implementation(obj: Any, src: str, where: str = "implementation") -> I
     else:
         limit = (as_number(lim, src, f"{where}.output_limit", minimum=0, strict_min=True),)
     return Implementation(sample_rate_hz=fs_val, delay_samples=None if d is None else int(d), output_limit=limit)
+
+
+# the largest matrix entry accepted: squared norms of n x n matrices with such entries (n <= higs_cli.io.files.MAX_STATES)
+# stay finite in double precision (1e300 * 4e6 < 1.8e308); beyond it the analysis overflows
+MAX_ENTRY = 1e150
+def check_entries(arr: np.ndarray, src: str, field: str) -> None:
+    """Refuse a matrix with an entry beyond :data:`MAX_ENTRY` in magnitude (InputError naming ``field``)."""
+    big = float(np.max(np.abs(arr), initial=0.0))
+    if big > MAX_ENTRY:
+        raise InputError(src, field, f"expected entries of magnitude at most {MAX_ENTRY:g} (larger ones overflow "
+                         f"double precision in the analysis; rescale the units), got {big:.3g}")

@@ -101,8 +101,8 @@ def _check_budget(plant: Plant, controller: Controller, scenario: Scenario, engi
             return  # the engine reports the missing rate
         rate = float(imp.sample_rate_hz)
     else:
-        from higs_cli.io.budget import check_continuous_input, check_continuous_steps
         from higs_cli.sim.continuous import default_output_dt
+        from higs_cli.sim.continuous_budget import check_continuous_input, check_continuous_steps
 
         check_continuous_input(scenario)  # before the engine builds the input segments
         check_continuous_steps(plant.ss, controller, scenario, source=plant.source_file or plant.name)

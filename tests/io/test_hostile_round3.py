@@ -93,7 +93,7 @@ def test_continuous_engine_refuses_a_huge_input_frequency_before_the_run(tmp_pat
 
 def test_continuous_input_segments_match_the_engine(tmp_path):
     """The closed-form segment count the budget uses equals what the engine builds (small cases)."""
-    from higs_cli.io.budget import continuous_input_work
+    from higs_cli.sim.continuous_budget import continuous_input_work
     from higs_cli.sim.continuous_model import build_exo
     from higs_cli.sim.scenarios import Scenario
 
@@ -106,7 +106,7 @@ def test_continuous_input_segments_match_the_engine(tmp_path):
 
 
 def test_continuous_engine_refuses_an_input_file_with_too_many_rows(tmp_path):
-    from higs_cli.io.budget import MAX_CONTINUOUS_SEGMENTS
+    from higs_cli.sim.continuous_budget import MAX_CONTINUOUS_SEGMENTS
 
     t = np.linspace(0.0, 0.2, MAX_CONTINUOUS_SEGMENTS + 10)
     w = 0.1 * np.sin(2 * np.pi * 50 * t)
