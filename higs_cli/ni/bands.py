@@ -242,10 +242,26 @@ class BandScan:
     lam_min_eval: np.ndarray
     tol_eval: np.ndarray  # evaluation error + the data's round-off radius
     undecided: tuple[str, ...] = ()  # negative values within the data's round-off radius
+    # the Markov terms' radius (:func:`markov_radius`), added to tol_eval where a violation is decided;
+    # not for strictness, which the Markov checks decide above the poles
+    markov_eval: np.ndarray | None = None
 
 
 MP_MAX_STATES = 60  # 40-digit re-evaluation cost grows as n^3
 MP_MAX_POINTS = 8
+
+
+def _lam_min_of_mp(G) -> float:
+    """lambda_min of j(G - G^*) for an mpmath matrix G, at the working precision."""
+    import mpmath as mp
+
+    p = G.rows
+    H = mp.matrix(p, p)
+    for a in range(p):
+        for b in range(p):
+            H[a, b] = mp.mpc(0, 1) * (G[a, b] - mp.conj(G[b, a]))
+    ev = mp.eighe(H, eigvals_only=True)
+    return float(min(ev[i] for i in range(p)))
 
 
 def lam_min_mp(ss: StateSpace, w: float, dps: int = 40) -> tuple[float, float]:
@@ -254,7 +270,6 @@ def lam_min_mp(ss: StateSpace, w: float, dps: int = 40) -> tuple[float, float]:
     the data themselves, free of double-precision round-off."""
     import mpmath as mp
 
-    p = ss.n_outputs
     with mp.workdps(dps):
         M = mp.mpc(0, w) * mp.eye(ss.n_states) - mp.matrix(ss.A.tolist())
         X = mp.lu_solve(M, mp.matrix(ss.B.tolist())) if ss.n_inputs == 1 else None
@@ -264,15 +279,35 @@ def lam_min_mp(ss: StateSpace, w: float, dps: int = 40) -> tuple[float, float]:
                 x = mp.lu_solve(M, mp.matrix(ss.B[:, k].tolist()))
                 for i in range(ss.n_states):
                     X[i, k] = x[i]
-        G = mp.matrix(ss.C.tolist()) * X + mp.matrix(ss.D.tolist())
-        H = mp.matrix(p, p)
-        for a in range(p):
-            for b in range(p):
-                H[a, b] = mp.mpc(0, 1) * (G[a, b] - mp.conj(G[b, a]))
-        ev = mp.eighe(H, eigvals_only=True)
-        lam = float(min(ev[i] for i in range(p)))
+        lam = _lam_min_of_mp(mp.matrix(ss.C.tolist()) * X + mp.matrix(ss.D.tolist()))
         scale = float(mp.norm(X)) * float(np.linalg.norm(ss.C)) + float(np.linalg.norm(ss.D))
     return lam, scale
+
+
+WITNESS_MULTIPLE = 4.0  # a violation decides not_ni only beyond this multiple of its radius
+WITNESS_MAX_BANDS = 8  # bands whose witness is re-evaluated in 40 digits (each costs an O(n^3) mp solve)
+
+
+def witness_mp(ss: StateSpace, w: float, dps: int = 40) -> tuple[float, float]:
+    """(lambda_min of j(G - G^*) at w, the data's radius there), both from ``dps``-digit solves with
+    the given matrices: the value is the data's own (free of double round-off) and the radius is
+    2 || eps (|C||X| + |Z||A||X| + |Z||B|) + skew eps|D| ||_2 with the exact X and Z (a double solve
+    of a realization with cond 1e16 can get X and Z, and so the radius, wrong by orders of magnitude)."""
+    import mpmath as mp
+
+    n, p, m = ss.n_states, ss.n_outputs, ss.n_inputs
+    with mp.workdps(dps):
+        M = mp.mpc(0, w) * mp.eye(n) - mp.matrix(ss.A.tolist())
+        Mi = mp.inverse(M)
+        X = Mi * mp.matrix(ss.B.tolist())
+        Z = mp.matrix(ss.C.tolist()) * Mi
+        lam = _lam_min_of_mp(mp.matrix(ss.C.tolist()) * X + mp.matrix(ss.D.tolist()))
+        aX = np.array([[float(abs(X[i, j])) for j in range(m)] for i in range(n)])
+        aZ = np.array([[float(abs(Z[i, j])) for j in range(n)] for i in range(p)])
+    aD = _EPS * np.abs(ss.D)
+    aD = (aD + aD.T) * (1 - np.eye(p))
+    E = _EPS * (np.abs(ss.C) @ aX + aZ @ np.abs(ss.A) @ aX + aZ @ np.abs(ss.B)) + aD
+    return lam, 2.0 * float(np.linalg.norm(E, 2))
 
 
 def _confirmed_negative(ss: StateSpace, om: np.ndarray, fmin: np.ndarray, tol: np.ndarray,
@@ -300,6 +335,42 @@ def _confirmed_negative(ss: StateSpace, om: np.ndarray, fmin: np.ndarray, tol: n
         if v < -(rd[i] if rd is not None else 8.0 * _EPS * scale):
             out[i] = True
     return out
+
+
+def _no_witness(given: StateSpace, om, fmin, tol, rd, mk, w_at: float, worst: float, markov, k: int) -> str:
+    """Why a band of points below their radius decides nothing ("" when it does).
+
+    The witness rule: a band is a violation only if some point of it is below -WITNESS_MULTIPLE x its
+    radius, evaluated again in 40 digits on the data as given (value and radius, :func:`witness_mp`)
+    plus the Markov radius above the poles. The points tried: the refined worst and the point most
+    negative relative to its radius. Above MP_MAX_STATES states (or past WITNESS_MAX_BANDS bands) the
+    double value must exceed the multiple of its radius plus the evaluation error."""
+    cand = [(float(w_at), float(worst), float(np.interp(w_at, om, rd)), float(np.interp(w_at, om, tol)))]
+    q = int(np.argmin(fmin / np.maximum(tol + rd, 1e-300)))
+    cand.append((float(om[q]), float(fmin[q]), float(rd[q]), float(tol[q])))
+    use_mp = given.n_states <= MP_MAX_STATES and k < WITNESS_MAX_BANDS
+    if use_mp:
+        try:
+            import mpmath  # noqa: F401
+        except ImportError:
+            use_mp = False
+    best = None
+    for w, f, r, t in cand:
+        if use_mp:
+            v, r0 = witness_mp(given, w)
+            r = r0 + float(markov_radius(np.array([w]), markov)[0])
+            ok = v < -WITNESS_MULTIPLE * r
+        else:
+            v = f
+            ok = f < -(t + WITNESS_MULTIPLE * r)
+        if ok:
+            return ""
+        if best is None or v / max(r, 1e-300) < best[1] / max(best[2], 1e-300):
+            best = (w, v, r)
+    w, v, r = best
+    how = "40-digit" if use_mp else "double"
+    return (f"lambda_min(j(G - G*)) = {v:.3g} at {w:.6g} rad/s ({how} evaluation of the data as given) is not below "
+            f"-{WITNESS_MULTIPLE:g} x its radius {r:.2g}: no witness of a violation")
 
 
 def _refine_root(ev: Evaluator, a: float, b: float) -> float:
@@ -330,7 +401,22 @@ def _refine_root(ev: Evaluator, a: float, b: float) -> float:
 EDGE_RTOL = 1e-7  # an edge is reported as a number only if the data decide it to this relative accuracy
 
 
-def _edge_decided(ev: Evaluator, w: float, inside: float) -> bool:
+def markov_radius(omega: np.ndarray, markov: tuple[float, tuple[float, ...]] | None) -> np.ndarray:
+    """The uncertainty of H(w) that the Markov terms carry above the poles: sum_k r_k / w^(k+1).
+
+    ``markov`` = (w_top, (r_0, r_1, r_2)), the radii of CB + B^T C^T, CAB - (CAB)^T and
+    CA^2B + (CA^2B)^T; for w >= w_top (a decade above the largest pole) H(w) = sum_k H_k / w^(k+1), so each term's
+    radius enters with its power of w (a computed CB + B^T C^T of -4e-16 next to a radius of 1e-13
+    decides nothing about the sign of H at 1e8 rad/s). Zero below w_top, or without ``markov``."""
+    omega = np.atleast_1d(np.asarray(omega, float))
+    if markov is None:
+        return np.zeros(omega.size)
+    w_top, radii = markov
+    wp = np.where(omega >= w_top, np.maximum(omega, 1e-300), np.inf)
+    return sum(r / wp ** (k + 1) for k, r in enumerate(radii))
+
+
+def _edge_decided(ev: Evaluator, w: float, inside: float, markov=None) -> bool:
     """Is the sign of lambda_min decided on both sides of the edge w, 1e-7 relative away (or a
     tenth of the way to ``inside``, a point in the band, for a very narrow band)?"""
     d = min(EDGE_RTOL, 0.1 * abs(inside - w) / w)
@@ -340,7 +426,7 @@ def _edge_decided(ev: Evaluator, w: float, inside: float) -> bool:
     # the data's round-off, plus the measured disagreement of the two evaluations (not the floor
     # kappa eps ||C|| ||X||, an estimate far above the actual error)
     err = np.abs(f - np.array([evd.lam_min(float(x)) for x in pts])) if ev.alt is not None else 0.0
-    big = np.abs(f) > evd.data_radius(pts) + 8.0 * err
+    big = np.abs(f) > evd.data_radius(pts) + markov_radius(pts, markov) + 8.0 * err
     return bool(np.all(big) and f[0] * f[1] < 0)
 
 
@@ -358,14 +444,19 @@ def _refine_worst(ev: Evaluator, a: float, b: float, w: float) -> tuple[float, f
 
 
 def scan_bands(ss: StateSpace, poles: np.ndarray, candidates: np.ndarray, *, per_decade: int = 4,
-               alt: StateSpace | None = None, ends: tuple[bool, bool] = (False, False)) -> BandScan:
+               alt: StateSpace | None = None, ends: tuple[bool, bool] = (False, False),
+               markov: tuple[float, tuple[float, ...]] | None = None, witness: bool = False) -> BandScan:
     """Find every band where lambda_min(H(w)) < -round-off, with refined edges.
 
     The test points are the candidates, the mode frequencies (and +-zeta around damped ones), a
     safety net of ``per_decade`` points per decade, and the geometric midpoints between all of
     them, so each candidate interval is sampled inside. ``ends`` = (j(G - G*) < 0 as w -> 0,
     as w -> inf) from the structural checks: a band that reaches an end within round-off then
-    extends to it exactly.
+    extends to it exactly. ``markov`` = (w_top, Markov radii) adds :func:`markov_radius` to the
+    radius of every point. With ``witness`` a band is a violation only if its worst point, evaluated
+    again in 40-digit arithmetic on the data as given, is below -WITNESS_MULTIPLE x its radius (up to
+    MP_MAX_STATES states; above, the double value beyond the evaluation error); otherwise it is
+    reported as undecided.
     """
     ev = Evaluator(ss, poles, alt)
     nz = np.abs(poles)[np.abs(poles) > 1e-12 * max(np.max(np.abs(poles), initial=0.0), 1e-300)]
@@ -400,6 +491,8 @@ def scan_bands(ss: StateSpace, poles: np.ndarray, candidates: np.ndarray, *, per
     evd = ev.alt if ev.alt is not None else ev
     rd = evd.data_radius(om)
     rd = np.where(np.isfinite(rd), rd, np.abs(fmin) + tol)
+    mk = markov_radius(om, markov)
+    rd = rd + mk
     total = tol + rd
     neg = fmin < -total
     near_origin = np.abs(poles) <= 1e-12 * max(np.max(np.abs(poles), initial=0.0), 1e-300)
@@ -410,7 +503,8 @@ def scan_bands(ss: StateSpace, poles: np.ndarray, candidates: np.ndarray, *, per
     # negative beyond the evaluation's error but not beyond what rounding the entries can move
     # (only values comparable to that radius: far smaller ones are the rounding noise of an exact 0,
     # as next to lossless modes and origin poles, where j(G - G*) vanishes identically)
-    weak = (fmin < -tol) & ~neg & (-fmin > 0.1 * rd)
+    # (a value inside the Markov terms' radius is decided by those terms, not here)
+    weak = (fmin < -tol) & ~neg & (-fmin > 0.1 * rd) & (-fmin > mk)
     undecided = []
     for i, j in true_runs(weak):
         k = i + int(np.argmin(fmin[i:j + 1]))
@@ -433,7 +527,7 @@ def scan_bands(ss: StateSpace, poles: np.ndarray, candidates: np.ndarray, *, per
             lo_lim = i > 0 and not dc_negative
         else:
             lo = _refine_root(ev, om[i - 1], om[i])
-            if _edge_decided(ev, lo, inside):
+            if _edge_decided(ev, lo, inside, markov):
                 crossings.append(lo)
             else:
                 lo, lo_lim = None, True
@@ -441,7 +535,7 @@ def scan_bands(ss: StateSpace, poles: np.ndarray, candidates: np.ndarray, *, per
             hi = None  # to infinity: decided by the w -> inf (Markov) terms
         else:
             hi = _refine_root(ev, om[j], om[j + 1])
-            if _edge_decided(ev, hi, inside):
+            if _edge_decided(ev, hi, inside, markov):
                 crossings.append(hi)
             else:
                 hi, hi_lim = None, True
@@ -450,6 +544,12 @@ def scan_bands(ss: StateSpace, poles: np.ndarray, candidates: np.ndarray, *, per
         a = om[max(k - 1, 0)]
         b = om[min(k + 1, K - 1)]
         w_at, worst = _refine_worst(ev, a, b, om[k]) if 0 < k < K - 1 else (om[k], fmin[k])
+        if witness:
+            why = _no_witness(alt if alt is not None else ss, om[i:j + 1], fmin[i:j + 1], tol[i:j + 1],
+                              rd[i:j + 1], mk[i:j + 1], w_at, worst, markov, len(bands))
+            if why:
+                undecided.append(why)
+                continue
         bands.append(ViolationBand(lo, None if hi is None else float(hi), float(worst), float(w_at), "",
                                    edge_limited_by_roundoff=lo_lim or hi_lim,
                                    lo_bound_rad_s=float(om[ip]) if lo_lim and ip is not None else None,
@@ -467,4 +567,4 @@ def scan_bands(ss: StateSpace, poles: np.ndarray, candidates: np.ndarray, *, per
             if abs(l0) <= t0 and all(abs(w - c) > 1e-6 * w for c in crossings):
                 touching.append(float(w))
     return BandScan(tuple(bands), tuple(sorted(crossings)), float(np.min(rel)) if rel.size else 0.0,
-                    tuple(touching), ev.calls, om, fmin, total, tuple(undecided))
+                    tuple(touching), ev.calls, om, fmin, total - mk, tuple(undecided), mk)

@@ -40,6 +40,30 @@ class Structure:
     undecided: tuple[str, ...] = ()  # what the data cannot decide at their own round-off level
     pole_clusters: tuple = ()  # higs_cli.ni.poles.PoleCluster, one per cluster
     hidden_note: str = ""  # non-minimal realization: which mode is hidden
+    # radii of the Markov terms CB + B^T C^T, CAB - (CAB)^T, CA^2B + (CA^2B)^T (what the data's round-off
+    # and the products' own error can move them): above the poles they bound H(w)'s error as r_k / w^(k+1)
+    markov_radii: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+def markov_radii(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> tuple[float, float, float]:
+    """Radii of H_k = CB + B^T C^T, CAB - (CAB)^T, CA^2B + (CA^2B)^T, the Markov terms of j(G - G*).
+
+    Componentwise, with the checks' safety factor kappa = 100 n: entries known to eps of their
+    magnitude move C A^k B by (k + 2) eps |C| |A|^k |B|, and forming the product in floating point
+    adds at most (k + 1) n eps |C| |A|^k |B| (the standard bound for a product of k + 2 matrices);
+    kappa eps |C| |A|^k |B| covers both for k <= 2, and the symmetric or skew sum doubles it. An
+    exactly zero product of exactly placed entries (position outputs, force inputs: |C||B| = 0)
+    has radius 0: the data decide it, and a 1/w^2 term next to it is seen."""
+    n = A.shape[0]
+    if n == 0:
+        return (0.0, 0.0, 0.0)
+    kappa = 100.0 * n
+    aA, M = np.abs(A), np.abs(B)
+    out = []
+    for _ in range(3):
+        out.append(float(2.0 * kappa * _EPS * np.linalg.norm(np.abs(C) @ M, 2)))
+        M = aA @ M
+    return (out[0], out[1], out[2])
 
 
 def structural_checks(ss: StateSpace, T: np.ndarray, Tinv: np.ndarray, blocks=()) -> Structure:
@@ -168,17 +192,20 @@ def structural_checks(ss: StateSpace, T: np.ndarray, Tinv: np.ndarray, blocks=()
                         "eig = [" + ", ".join(f"{v:.6g}" for v in qe) + f"] (round-off level {tol_q:.2g})"))
     if not q_ok:
         causes.append(f"indefinite CB + B^T C^T (eigenvalue {qe[0]:.4g})")
+    # the next Markov terms and their radii: the data's round-off and the products' own error, computed
+    # in both coordinates (Markov parameters are similarity invariant; eps ||A||^2 in (q, dq/dt)
+    # coordinates hides a 1/w^3 sign), the smaller one's floor plus their disagreement
+    nBm, nCm = (max(np.linalg.norm(M, 2), 1e-300) if M.size else 1e-300 for M in (Bm, Cm))
+    CAB, CABm = (C @ A @ B, Cm @ Am @ Bm) if n else (np.zeros_like(Q), np.zeros_like(Q))
+    CA2B, CA2Bm = (C @ A @ A @ B, Cm @ Am @ Am @ Bm) if n else (np.zeros_like(Q), np.zeros_like(Q))
+    tol2 = (kappa * _EPS * min(nC * nA * nB, nCm * nAm * nBm) + 2 * float(np.linalg.norm(CAB - CABm, 2))
+            + 6.0 * _EPS * float(np.linalg.norm(aC @ aA @ aB, 2))) if n else 0.0
+    tol3 = (kappa * _EPS * min(nC * nA ** 2 * nB, nCm * nAm ** 2 * nBm) + 2 * float(np.linalg.norm(CA2B - CA2Bm, 2))
+            + 8.0 * _EPS * float(np.linalg.norm(aC @ aA @ aA @ aB, 2))) if n else 0.0
     null = np.abs(qe) <= tol_q
     if q_ok and np.any(null):
         Nn, R = qv[:, null], qv[:, ~null]
-        # Markov parameters are similarity invariant: computed in both coordinates, the round-off
-        # level is the smaller one's (eps ||A||^2 in (q, dq/dt) coordinates hides a 1/w^3 sign)
-        # plus their disagreement
-        nBm, nCm = max(np.linalg.norm(Bm, 2), 1e-300), max(np.linalg.norm(Cm, 2), 1e-300)
-        CAB, CABm = C @ A @ B, Cm @ Am @ Bm
         K = CAB - CAB.T
-        tol2 = (kappa * _EPS * min(nC * nA * nB, nCm * nAm * nBm) + 2 * float(np.linalg.norm(CAB - CABm, 2))
-                + 6.0 * _EPS * float(np.linalg.norm(aC @ aA @ aB, 2)))
         k_n = float(np.linalg.norm(Nn.T @ K @ Nn, 2))
         ok2 = k_n <= tol2
         checks.append(Check("w -> inf: CAB symmetric on null(CB + B^T C^T)", bool(ok2), k_n,
@@ -186,15 +213,12 @@ def structural_checks(ss: StateSpace, T: np.ndarray, Tinv: np.ndarray, blocks=()
         if not ok2:
             causes.append("skew CAB on the null space of CB + B^T C^T (1/w^2 term at high frequency)")
         else:
-            CA2B, CA2Bm = C @ A @ A @ B, Cm @ Am @ Am @ Bm
             H3 = -(CA2B + CA2B.T)
             M3 = Nn.T @ H3 @ Nn
             if R.shape[1]:
                 L = R.T @ K @ Nn
                 M3 = M3 - L.T @ np.linalg.solve(R.T @ Q @ R, L)
             e3 = np.linalg.eigvalsh(0.5 * (M3 + M3.T))
-            tol3 = (kappa * _EPS * min(nC * nA ** 2 * nB, nCm * nAm ** 2 * nBm)
-                    + 2 * float(np.linalg.norm(CA2B - CA2Bm, 2)) + 8.0 * _EPS * float(np.linalg.norm(aC @ aA @ aA @ aB, 2)))
             ok3 = e3[0] >= -tol3
             checks.append(Check("w -> inf: -(CA^2B + (CA^2B)^T) >= 0 on null(CB + B^T C^T)", bool(ok3), float(e3[0]),
                                 "the 1/w^3 term on the null space (with the Schur correction of the 1/w^2 term)"))
@@ -202,4 +226,4 @@ def structural_checks(ss: StateSpace, T: np.ndarray, Tinv: np.ndarray, blocks=()
                 causes.append("1/w^3 Markov term negative on the null space of CB + B^T C^T")
     return Structure(tuple(checks), poles, stable, hurwitz, origin, tuple(axis_list), minimal, det_ok, G0,
                      skew_g0, qe, d_skew, tuple(causes), tuple(undecided),
-                     ax.poles.clusters if ax is not None else (), hidden_note)
+                     ax.poles.clusters if ax is not None else (), hidden_note, markov_radii(A, B, C))

@@ -144,7 +144,11 @@ def certify_ss(ss: StateSpace, *, want_lmi: bool = True) -> dict:
     ends = (bool(failed & {"G(0) = G(0)^T", "w -> 0: CA^-2B + (CA^-2B)^T >= 0", "D = D^T"}),
             bool(failed & {"CB + B^T C^T >= 0", "w -> inf: CAB symmetric on null(CB + B^T C^T)", "D = D^T",
                            "w -> inf: -(CA^2B + (CA^2B)^T) >= 0 on null(CB + B^T C^T)"}))
-    scan = scan_bands(StateSpace(Am, Bm, Cm, ss.D), st.poles, cands, alt=ss, ends=ends) if ss.n_states else None
+    # a decade above the largest pole H(w) is its Markov expansion (the remainder after three terms is
+    # ~1e-3 of the first): each term's radius enters with its power of w
+    markov = (10.0 * float(np.max(np.abs(st.poles))), st.markov_radii) if ss.n_states else None
+    scan = (scan_bands(StateSpace(Am, Bm, Cm, ss.D), st.poles, cands, alt=ss, ends=ends, markov=markov, witness=True)
+            if ss.n_states else None)
     modes = _mode_signs(ss, st.poles)
     bands = []
     if scan is not None:
@@ -321,30 +325,35 @@ def certify(plant: Plant) -> CertifyResult:
         verdict = "not_ni"
         summary = f"Not NI: {causes}."
         if plant.precision is not None:
-            from higs_cli.ni.precision import search_nearby
+            from higs_cli.ni.precision import nearby_candidates
 
             t = time.perf_counter()
-            found = search_nearby(ss, plant.precision)
-            timings["precision_search"] = time.perf_counter() - t
-            nearby_detail = found.detail
-            if found.ss is not None and found.distance is not None and found.distance <= 1.0:
+            tried = None  # the check of the last candidate certified again (one check, the deciding one)
+            for found in nearby_candidates(ss, plant.precision):
+                nearby_detail = found.detail
+                if not (found.ss is not None and found.distance is not None and found.distance <= 1.0):
+                    continue
                 sub = certify_ss(found.ss)
                 nearby_cert = sub["certificate"]
-                nearby_ok = sub["is_ni"] and nearby_cert is not None and nearby_cert.verified
-                checks.append(Check("NI plant within the precision box", bool(nearby_ok), found.distance,
-                                    f"{found.detail}; re-certified from scratch: frequency test "
-                                    f"{'passed' if sub['is_ni'] else 'FAILED'}, LMI "
-                                    f"{'verified' if nearby_ok else 'not verified'}"
-                                    f"{', strictly NI' if sub['strict'] else ''}"))
+                nearby_ok = sub["is_ni"] and not sub["undecided"] and nearby_cert is not None and nearby_cert.verified
+                tried = Check("NI plant within the precision box", bool(nearby_ok), found.distance,
+                              f"{found.detail}; re-certified from scratch: frequency test "
+                              f"{'passed' if sub['is_ni'] else 'FAILED'}, LMI "
+                              f"{'verified' if nearby_ok else 'not verified'}"
+                              f"{', strictly NI' if sub['strict'] else ''}")
                 if nearby_ok:
                     verdict = "ni_within_precision"
                     nearby, nearby_dist = found.ss, found.distance
                     summary = _within_precision_summary(plant, st, bands, found.distance, found.moved, sub["strict"])
+                    break
+            if tried is not None:
+                checks.append(tried)
+            timings["precision_search"] = time.perf_counter() - t
             if verdict == "not_ni":
                 from higs_cli.ni.precision import box_excludes_ni
 
                 excluded, why = box_excludes_ni(ss, plant.precision, bands, st.pole_clusters)
-                if not (found.ss is not None and found.distance is not None and found.distance <= 1.0):
+                if tried is None:
                     checks.append(Check("NI plant within the precision box", False, found.distance, found.detail))
                 if excluded:
                     summary += f" No plant in the precision box can be NI: {why}."

@@ -136,6 +136,17 @@ def search_nearby(ss: StateSpace, precision: Precision) -> NearbySearch:
                         f"{steps + 1} convex step(s), solver {status})")
 
 
+def nearby_candidates(ss: StateSpace, precision: Precision):
+    """The plants inside the box worth certifying, simplest first: D symmetrized alone (when D is the
+    only skew part, moving B and C as well only adds solver error), then :func:`search_nearby`."""
+    if ss.D.size:
+        D_new, dist_D = symmetric_D(ss.D, precision.dD)
+        if 0.0 < dist_D <= 1.0:
+            yield NearbySearch(StateSpace(ss.A, ss.B, ss.C, D_new), dist_D, "D",
+                               f"D symmetrized ({dist_D:.3g} x its precision), A, B, C unchanged")
+    yield search_nearby(ss, precision)
+
+
 def box_excludes_ni(ss: StateSpace, precision: Precision, bands, clusters=()) -> tuple[bool, str]:
     """Can no plant in the box be NI? True only when some violation exceeds twice what any
     perturbation inside the box moves it, to first order: a band's worst value of j(G - G*)

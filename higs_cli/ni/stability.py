@@ -24,6 +24,7 @@ from higs_cli.ni.poles import SAFETY, PoleSet, classify_poles, cluster_projector
 from higs_cli.ni.result import Check
 
 _EPS = np.finfo(float).eps
+EIG_BACKWARD = 10.0  # the eigensolver's backward error is taken as EIG_BACKWARD n eps ||A||
 
 
 @dataclass(frozen=True)
@@ -53,10 +54,13 @@ def _residue(ps: PoleSet, Bb, Cb, members, power: int, nA: float | None = None):
     left, right = Cb @ Z1, L @ Bb
     mid = np.eye(len(members)) if power == 0 else T11 - c * np.eye(len(members))
     R = left @ mid @ right
-    # entries known to eps: B and C directly, A through the projector (its sensitivity ~ ||P|| / gap)
+    # entries known to eps: B and C directly, A through the projector (its sensitivity ~ ||P|| / gap);
+    # the eigensolver's own backward error, p(n) eps ||A|| with p(n) = EIG_BACKWARD n, moves the projector
+    # the same way (measured: the skew part of jR of a rotated lossless mode reached 3.8x the radius
+    # without the factor n EIG_BACKWARD, over 300 random rigid + flexible plants)
     size = np.linalg.norm(left, 2) * np.linalg.norm(right, 2) * max(np.linalg.norm(mid, 2), 1.0 if power == 0 else 0.0)
-    rad = SAFETY * _EPS * (size * (n + nA * pn / max(gap, 1e-300))
-                           + np.linalg.norm(left, 2) * np.linalg.norm(right, 2) * n * nA * pn * power)
+    rad = SAFETY * _EPS * (size * (n + EIG_BACKWARD * n * nA * pn / max(gap, 1e-300))
+                           + np.linalg.norm(left, 2) * np.linalg.norm(right, 2) * EIG_BACKWARD * n * nA * pn * power)
     return R, float(rad), pn
 
 

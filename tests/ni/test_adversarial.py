@@ -227,9 +227,26 @@ def test_power_of_two_diagonal_scaling_changes_nothing():
             assert r.check("minimal").passed and r.certificate is not None and r.certificate.verified
 
 
+def _eps_radius_mp(ss: StateSpace, w: float) -> float:
+    """First-order radius of lambda_min(j(G - G*)) at w when every entry moves by eps of its magnitude,
+    2 || eps (|C||X| + |Z||A||X| + |Z||B|) ||_2 with X, Z from 40-digit solves (the test's own code)."""
+    n = ss.n_states
+    with mp.workdps(40):
+        Mi = mp.inverse(mp.mpc(0, w) * mp.eye(n) - mp.matrix(ss.A.tolist()))
+        X = Mi * mp.matrix(ss.B.tolist())
+        Z = mp.matrix(ss.C.tolist()) * Mi
+        aX = np.array([[abs(complex(X[i, j])) for j in range(ss.n_inputs)] for i in range(n)])
+        aZ = np.array([[abs(complex(Z[i, j])) for j in range(n)] for i in range(ss.n_outputs)])
+    e = np.finfo(float).eps
+    return 2 * e * float(np.linalg.norm(np.abs(ss.C) @ aX + aZ @ np.abs(ss.A) @ aX + aZ @ np.abs(ss.B), 2))
+
+
 def test_realization_ruined_by_a_cond_1e8_similarity_gives_a_verdict_not_a_crash():
-    """Regression: LU found A exactly singular while eig saw no zero pole: LinAlgError.
-    The float realization itself is not NI (oracle: unstable poles, negative lambda_min)."""
+    """Regression: LU found A exactly singular while eig saw no zero pole: LinAlgError. The verdict
+    is pinned to ``undecided`` (it was ``not_ni`` on one BLAS and ``undecided`` on another). Oracle,
+    at 40-60 digits on the floats as given: lambda_min < 0 (so not ``ni``), but a move of every entry
+    by eps of its magnitude can shift it by more than 4x that (no witness, so not ``not_ni``), and a
+    one-ulp move of A shifts the exact poles by more than 1e-3 of their size (the data do not fix them)."""
     rng = np.random.default_rng(1)
     base = beam_pair()[0]
     U, _ = np.linalg.qr(rng.normal(size=(6, 6)))
@@ -237,9 +254,18 @@ def test_realization_ruined_by_a_cond_1e8_similarity_gives_a_verdict_not_a_crash
     T = U @ np.diag(np.logspace(0, 8, 6)) @ V
     Ti = np.linalg.inv(T)
     ss = SS(Ti @ base.A @ T, Ti @ base.B, base.C @ T)
+    for w in (0.1, 3.0, 25.0, 100.0, 1e3):
+        lam = lam_min_dense(ss, w, dps=40)
+        assert lam < 0 and _eps_radius_mp(ss, w) > 4 * abs(lam)
+    with mp.workdps(60):
+        moved = ss.A * (1 + np.finfo(float).eps * np.random.default_rng(0).choice([-1.0, 1.0], size=ss.A.shape))
+        exact, other = ([complex(z) for z in mp.eig(mp.matrix(M.tolist()), left=False, right=False)] for M in (ss.A, moved))
+    key = lambda z: (z.real, z.imag)
+    exact, other = sorted(exact, key=key), sorted(other, key=key)
+    assert max(abs(a - b) / abs(a) for a, b in zip(exact, other)) > 1e-3
     r = certify(P(ss))
-    assert r.verdict == "not_ni"
-    assert np.max(np.linalg.eigvals(ss.A).real) > 0 or min(lam_min_dense(ss, w) for w in np.logspace(-4, 4, 50)) < 0
+    assert r.verdict == "undecided", r.summary
+    assert r.undecided and not r.violation_bands
 
 
 @pytest.mark.parametrize("gain", [1e-12, 1e12])
