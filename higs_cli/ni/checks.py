@@ -220,8 +220,13 @@ def structural_checks(ss: StateSpace, T: np.ndarray, Tinv: np.ndarray, blocks=()
                 M3 = M3 - L.T @ np.linalg.solve(R.T @ Q @ R, L)
             e3 = np.linalg.eigvalsh(0.5 * (M3 + M3.T))
             ok3 = e3[0] >= -tol3
+            # a term that is zero within its radius decides nothing about the sign at infinity: the
+            # frequency test (which samples far above the poles) is left to decide it
+            zero3 = bool(np.all(np.abs(e3) <= tol3))
             checks.append(Check("w -> inf: -(CA^2B + (CA^2B)^T) >= 0 on null(CB + B^T C^T)", bool(ok3), float(e3[0]),
-                                "the 1/w^3 term on the null space (with the Schur correction of the 1/w^2 term)"))
+                                "the 1/w^3 term on the null space (with the Schur correction of the 1/w^2 term)"
+                                + (f"; zero within its radius {tol3:.2g}: not decided here, the frequency test "
+                                   "decides the sign at high frequency" if zero3 else "")))
             if not ok3:
                 causes.append("1/w^3 Markov term negative on the null space of CB + B^T C^T")
     return Structure(tuple(checks), poles, stable, hurwitz, origin, tuple(axis_list), minimal, det_ok, G0,

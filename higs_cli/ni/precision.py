@@ -147,18 +147,46 @@ def nearby_candidates(ss: StateSpace, precision: Precision):
     yield search_nearby(ss, precision)
 
 
+def _excluded_by_markov(ss: StateSpace, precision: Precision) -> list[str]:
+    """The necessary high-frequency conditions that no plant in the box can meet (with the reason)."""
+    from higs_cli.ni.checks import markov_radii
+
+    out = []
+    if ss.D.size:
+        # j(D' - D'^T) = 0 is needed; the nearest symmetric D' is at symmetric_D's distance (> 1: outside)
+        _, dist_D = symmetric_D(ss.D, precision.dD)
+        if dist_D > 1.0:
+            out.append(f"D - D^T is {dist_D:.3g} x what the precision of D can move it")
+    if ss.n_states:
+        aB, aC, dB, dC = np.abs(ss.B), np.abs(ss.C), precision.dB, precision.dC
+        E = dC @ aB + aC @ dB + dC @ dB
+        reach = float(np.linalg.norm(E + E.T, 2))
+        Q = ss.C @ ss.B
+        q = float(np.linalg.eigvalsh(Q + Q.T)[0])
+        r0 = markov_radii(ss.A, ss.B, ss.C)[0]  # the computed eigenvalue's own round-off radius
+        if q < -(reach + r0):  # a bound, not a first-order estimate: no safety factor needed
+            out.append(f"lambda_min(CB + B^T C^T) = {q:.4g}, while the box moves it by at most {reach:.3g} "
+                       "(|dC||B| + |C||dB| + |dC||dB|, both terms), so C'B' + B'^T C'^T >= 0 fails in the whole box")
+    return out
+
+
 def box_excludes_ni(ss: StateSpace, precision: Precision, bands, clusters=()) -> tuple[bool, str]:
     """Can no plant in the box be NI? True only when some violation exceeds twice what any
     perturbation inside the box moves it, to first order: a band's worst value of j(G - G*)
     against the box's effect on H at that frequency, or an unstable pole's real part against the
-    box's effect on that eigenvalue (|y|^T dA |x| / |y^H x|). Otherwise the search's failure
-    proves nothing (it is not complete: A is kept, B and C move along one convex family)."""
+    box's effect on that eigenvalue (|y|^T dA |x| / |y^H x|); or, with a rigorous bound, when a
+    necessary high-frequency condition fails in the whole box (D' = D'^T, C'B' + B'^T C'^T >= 0).
+    Otherwise the search's failure proves nothing (it is not complete)."""
     from higs_cli.ni.bands import Evaluator
     from higs_cli.ni.poles import _balanced
 
     bounds = (precision.dA, precision.dB, precision.dC, precision.dD)
     ev = Evaluator(ss, np.linalg.eigvals(ss.A))
     why = []
+    # necessary conditions, with rigorous bounds: NI needs D' = D'^T and C'B' + B'^T C'^T >= 0 (the w^0
+    # and 1/w terms at high frequency). |C'B' - CB| <= |dC||B| + |C||dB| + |dC||dB| entrywise, and for a
+    # nonnegative bound E, ||delta||_2 <= ||E||_2 (Weyl then bounds the eigenvalue's move)
+    why.extend(_excluded_by_markov(ss, precision))
     for b in bands:
         if b.source != "model":
             continue
