@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from higs_cli.ni.result import Check
-from higs_cli.ni.stability import axis_checks, hidden_modes
+from higs_cli.ni.stability import EIG_BACKWARD, axis_checks, hidden_modes
 from higs_cli.plant import StateSpace
 
 _EPS = np.finfo(float).eps
@@ -148,7 +148,12 @@ def structural_checks(ss: StateSpace, T: np.ndarray, Tinv: np.ndarray, blocks=()
         except np.linalg.LinAlgError:
             disc0 = np.inf
         rd0 = float(Evaluator(ss, poles).data_radius(np.zeros(1))[0])
-        tol_g0 = rd0 + 8.0 * disc0 + 4 * _EPS * nD
+        # the solve's own error: LU with partial pivoting is backward stable, (A + dA) X = B with
+        # |dA| <= p(n) eps |L||U|, p(n) taken as 10 n (as the eigensolver's, stability.EIG_BACKWARD), and
+        # C X adds n eps |C||X|: the data radius's first-order expression with eps scaled by 1 + 10 n
+        # (a plant rebuilt as B = -A Y C^T has G(0) = C Y C^T exactly; computed, its skew part reached
+        # 4.4x the data radius)
+        tol_g0 = (1.0 + EIG_BACKWARD * n) * rd0 + 8.0 * disc0 + 4 * _EPS * nD
         skew_g0 = float(np.linalg.norm(G0 - G0.T, 2) / 2)
         ok = skew_g0 <= tol_g0
         checks.append(Check("G(0) = G(0)^T", ok, skew_g0, f"||G0 - G0^T|| / 2 (round-off level {tol_g0:.2g})"))

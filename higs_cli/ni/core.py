@@ -361,9 +361,10 @@ def certify(plant: Plant) -> CertifyResult:
                     verdict = "undecided"
                     core["undecided"].append(
                         "the precision box may hold an NI plant: no violation exceeds what the box can move "
-                        f"(first order), and the search (moving B and C with A kept) found none ({found.detail})")
+                        f"(first order), and the search (D symmetrized; B, C moved; A too when it has a box) found none "
+                        f"({found.detail})")
                     summary = ("Undecided: the printed matrices are not NI, but no violation exceeds what the precision "
-                               "box can move, and the search for an NI plant inside it (incomplete: A kept) found none: "
+                               "box can move, and the search for an NI plant inside it (incomplete) found none: "
                                f"{found.detail}.")
         else:
             summary += " (Exact data: no precision given, no tolerance beyond round-off.)"

@@ -47,7 +47,7 @@ def _search(ss: StateSpace, co: Coordinates, dB: np.ndarray, dC: np.ndarray, ite
     fb, fc = dB > 0, dC > 0
     Ck = ss.C.copy()
     Yk = None
-    best = (None, None, np.inf, "not run", 0)
+    best = (None, None, np.inf, "not run", 0, None)
     for k in range(iterations + 1):
         # moves in precision units (u = delta / precision): the problem is then independent of the
         # units of B and C (a box of 5e-9 next to entries of 1e-3 is as well posed as one of 5e-3)
@@ -85,7 +85,7 @@ def _search(ss: StateSpace, co: Coordinates, dB: np.ndarray, dC: np.ndarray, ite
             break
         dist = float(max(db, dc))
         if dist < best[2] - 1e-6:
-            best = (B_new, Ck.copy(), dist, status, k)
+            best = (B_new, Ck.copy(), dist, status, k, Yk)
         elif k > 0:
             break
     return best
@@ -122,7 +122,7 @@ def search_nearby(ss: StateSpace, precision: Precision) -> NearbySearch:
         return NearbySearch(None, None, "", f"D - D^T is outside the precision of D "
                             f"({dist_D:.3g} x the precision): no NI plant with D = D^T in the box")
     co = modal_coordinates(ss.A, ss.B, ss.C)
-    B_new, C_new, dist, status, steps = _search(ss, co, precision.dB, precision.dC)
+    B_new, C_new, dist, status, steps, _ = _search(ss, co, precision.dB, precision.dC)
     if B_new is None:
         return NearbySearch(None, None, "", f"no NI plant found by moving B and C (solver: {status})")
     moved = "B" if steps == 0 else "B, C"
@@ -136,15 +136,107 @@ def search_nearby(ss: StateSpace, precision: Precision) -> NearbySearch:
                         f"{steps + 1} convex step(s), solver {status})")
 
 
+A_SEARCH_MAX_STATES = 20  # moving A has n^2 unknowns per convex step
+
+
+def _search_with_A(ss: StateSpace, co: Coordinates, precision: Precision, Y0: np.ndarray, C0: np.ndarray,
+                   iterations: int = 5):
+    """Sequential convex search over (A, Y, C) from a start (Y0, C0), B' = -A' Y' C'^T exact.
+
+    Each step linearizes the bilinear terms of B' = -A Y C^T and of the Lyapunov matrix A Y + Y A^T
+    around the current (A_k, Y_k, C_k), with a trust region on dY, and minimizes the box size tau (in
+    precision units over every moved entry of A, B and C). The plant is rebuilt exactly from
+    (A', Y', C'); it is NI if the rebuilt Lyapunov matrix is <= 0, which the caller's re-certification
+    decides. Returns (A', B', C', distance, status) or None."""
+    import cvxpy as cp
+
+    from higs_cli.ni.lmi import _solve
+
+    A, B, C = ss.A, ss.B, ss.C
+    dA, dB, dC = precision.dA, precision.dB, precision.dC
+    n, m = B.shape
+    p = C.shape[0]
+    T, Ti = co.T, co.Tinv
+    sc = np.diag(1.0 / np.sqrt(co.magnitudes))  # the Lyapunov matrix in mode-scaled coordinates
+    fa, fb, fc = dA > 0, dB > 0, dC > 0
+    unit = lambda d, f: np.where(f, d, 1.0)  # noqa: E731 - precision units, 1 where no box
+    Ak, Yk, Ck = A.copy(), 0.5 * (Y0 + Y0.T), C0.copy()
+    best = None
+    for _ in range(iterations):
+        uA, uC, tau = cp.Variable((n, n)), cp.Variable((p, n)), cp.Variable()
+        dY = cp.Variable((n, n), symmetric=True)
+        dAv, dCv = cp.multiply(np.where(fa, dA, 0.0), uA), cp.multiply(np.where(fc, dC, 0.0), uC)
+        Bl = -(Ak @ Yk @ Ck.T + dAv @ Yk @ Ck.T + Ak @ dY @ Ck.T + Ak @ Yk @ dCv.T)
+        L = Ak @ Yk + dAv @ Yk + Ak @ dY
+        Lh = sc @ Ti @ L @ Ti.T @ sc
+        Yh = Ti @ (Yk + dY) @ Ti.T
+        ny = max(np.linalg.norm(Ti @ Yk @ Ti.T, 2), 1e-300)
+        cons = [tau >= 0,
+                cp.abs((Ak - A) / unit(dA, fa) + uA)[fa] <= tau if np.any(fa) else tau >= 0,
+                cp.abs((Ck - C) / unit(dC, fc) + uC)[fc] <= tau if np.any(fc) else tau >= 0,
+                cp.abs((Bl - B) / unit(dB, fb))[fb] <= tau if np.any(fb) else tau >= 0,
+                (Lh + Lh.T) / 2 << -MARGIN * ny * np.eye(n), (Yh + Yh.T) / 2 >> 1e-3 * ny * np.eye(n),
+                cp.norm(Ti @ dY @ Ti.T, "fro") <= 0.5 * ny]
+        cons += [uA[~fa] == 0] if not np.all(fa) else []
+        cons += [uC[~fc] == 0] if not np.all(fc) else []
+        cons += [(Bl - B)[~fb] == 0] if not np.all(fb) else []
+        status = _solve(cp.Problem(cp.Minimize(tau), cons))
+        if uA.value is None or dY.value is None:
+            break
+        Ak = Ak + np.where(fa, dA, 0.0) * uA.value
+        Ck = Ck + np.where(fc, dC, 0.0) * uC.value
+        Yk = Yk + 0.5 * (dY.value + dY.value.T)
+        Bn = -Ak @ Yk @ Ck.T
+        dist = max(np.max(np.abs(Ak - A)[fa] / dA[fa], initial=0.0), np.max(np.abs(Bn - B)[fb] / dB[fb], initial=0.0),
+                   np.max(np.abs(Ck - C)[fc] / dC[fc], initial=0.0))
+        if np.any(np.abs(Bn - B)[~fb] > 0):
+            break
+        if best is None or dist < best[3] - 1e-6:
+            best = (Ak.copy(), Bn, Ck.copy(), float(dist), status)
+        else:
+            break
+    return best
+
+
 def nearby_candidates(ss: StateSpace, precision: Precision):
     """The plants inside the box worth certifying, simplest first: D symmetrized alone (when D is the
-    only skew part, moving B and C as well only adds solver error), then :func:`search_nearby`."""
-    if ss.D.size:
-        D_new, dist_D = symmetric_D(ss.D, precision.dD)
-        if 0.0 < dist_D <= 1.0:
-            yield NearbySearch(StateSpace(ss.A, ss.B, ss.C, D_new), dist_D, "D",
-                               f"D symmetrized ({dist_D:.3g} x its precision), A, B, C unchanged")
+    only skew part, moving B and C as well only adds solver error), then B and C moved
+    (:func:`search_nearby`), then, when A has a box too, A, B and C moved together from there."""
+    D_new, dist_D = symmetric_D(ss.D, precision.dD) if ss.D.size else (ss.D, 0.0)
+    if 0.0 < dist_D <= 1.0:
+        yield NearbySearch(StateSpace(ss.A, ss.B, ss.C, D_new), dist_D, "D",
+                           f"D symmetrized ({dist_D:.3g} x its precision), A, B, C unchanged")
     yield search_nearby(ss, precision)
+    if dist_D > 1.0 or not np.any(precision.dA > 0) or not 0 < ss.n_states <= A_SEARCH_MAX_STATES:
+        return
+    co = modal_coordinates(ss.A, ss.B, ss.C)
+    *_, Y0 = _search(ss, co, precision.dB, precision.dC)
+    if Y0 is None:
+        return
+    found = _search_with_A(ss, co, precision, Y0, ss.C)
+    if found is None:
+        return
+    A_new, B_new, C_new, dist, status = found
+    # the linearized steps leave A'Y' + Y'A'^T off by second-order terms; with A' and C' fixed, moving
+    # B alone is exactly convex (step 0 of _search), so the final plant satisfies the NI lemma to the
+    # solver's accuracy
+    polished = StateSpace(A_new, ss.B, C_new, ss.D)
+    Bp, _, dist_b, status_p, _, _ = _search(polished, modal_coordinates(A_new, ss.B, C_new), precision.dB,
+                                            np.zeros_like(precision.dC), iterations=0)
+    if Bp is not None:
+        B_new, status = Bp, status_p
+        dist = max(np.max(np.abs(A_new - ss.A)[precision.dA > 0] / precision.dA[precision.dA > 0], initial=0.0),
+                   np.max(np.abs(C_new - ss.C)[precision.dC > 0] / precision.dC[precision.dC > 0], initial=0.0),
+                   dist_b)
+    dist = max(dist, dist_D)
+    moved = "A, B, C" + (", D" if dist_D > 0 else "")
+    parts = [f"{name} by {np.max(np.abs(new - old)[box > 0] / box[box > 0], initial=0.0):.3g}"
+             for name, new, old, box in (("A", A_new, ss.A, precision.dA), ("B", B_new, ss.B, precision.dB),
+                                         ("C", C_new, ss.C, precision.dC))]
+    yield NearbySearch(StateSpace(A_new, B_new, C_new, D_new), dist, moved,
+                       f"{moved} moved by at most {dist:.3g} x the precision ({', '.join(parts)} x their precision"
+                       f"{f'; D symmetrized ({dist_D:.3g} x its precision)' if dist_D > 0 else ''}; A moved with "
+                       f"B and C by sequential convex steps, solver {status})")
 
 
 def _excluded_by_markov(ss: StateSpace, precision: Precision) -> list[str]:

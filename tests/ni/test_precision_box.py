@@ -7,6 +7,7 @@ inequality), and the modal decomposition of a two-mass plant (orthogonal mode sh
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from higs_cli.lti.models import modal_plant
 from higs_cli.ni import certify
@@ -59,3 +60,41 @@ def test_close_modes_strictly_ni():
     assert 1e-7 < min(ratios) < 1e-4
     r = certify(P(ss, "close_modes"))
     assert r.verdict == "strictly_ni", r.summary
+
+
+def _printed(M: np.ndarray, sig: int) -> tuple[np.ndarray, np.ndarray]:
+    """M printed to ``sig`` significant digits, and half a unit in the last printed digit (`auto`)."""
+    out = np.array([float(f"{x:.{sig}g}") for x in M.ravel()]).reshape(M.shape)
+    half = np.array([0.5 * 10.0 ** (np.floor(np.log10(abs(x))) - (sig - 1)) if x != 0 else 0.0
+                     for x in M.ravel()]).reshape(M.shape)
+    return out, half
+
+
+@pytest.mark.parametrize("seed", [1, 3], ids=["narrow-bands", "wide-band"])
+def test_printed_similarity_of_an_ni_plant_is_ni_within_precision(seed):
+    """A collocated 2x2 modal plant (modes 10 and 60 rad/s) through a random similarity, printed to 4
+    digits with `precision: auto`. Truth: the unrounded plant is NI (collocated, damped modes) and lies
+    in the box by construction, so `ni_within_precision` is right; the printed one is not NI (seed 1:
+    bands at both ends, seed 3: one band from DC to ~1e3 rad/s). Reaching it needs A moved too. The
+    nearby plant is checked here: inside the box, and lambda_min >= 0 on a dense grid."""
+    from higs_cli.plant import Precision
+    from tests.ni.test_adversarial import dense_sweep
+
+    base = modal_plant([10.0, 60.0], [0.02, 0.01], np.array([[1.0, 0.4], [0.2, 1.0]]))
+    T = np.random.default_rng(seed).normal(size=(4, 4)) + 2 * np.eye(4)
+    Ti = np.linalg.inv(T)
+    exact = (Ti @ base.A @ T, Ti @ base.B, base.C @ T)
+    (A, dA), (B, dB), (C, dC) = (_printed(M, 4) for M in exact)
+    for M, P0, d in zip((A, B, C), exact, (dA, dB, dC)):
+        assert np.all(np.abs(M - P0) <= d)  # the unrounded plant is inside the box
+    ss = SS(A, B, C)
+    w, lam = dense_sweep(ss, per_decade=20)
+    assert lam.min() < 0  # the printed plant is not NI
+    r = certify(P(ss, precision=Precision(dA, dB, dC, np.zeros((2, 2)), "auto")))
+    assert r.verdict == "ni_within_precision", r.summary
+    assert "moving A, B, C by at most" in r.summary  # B and C alone do not reach it
+    near = r.nearby
+    for M, N, d in ((A, near.A, dA), (B, near.B, dB), (C, near.C, dC)):
+        assert np.all(np.abs(N - M) <= d * (1 + 1e-9))
+    w, lam = dense_sweep(near, per_decade=20)
+    assert lam.min() >= -1e-12 * np.max(np.abs(lam))
