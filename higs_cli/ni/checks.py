@@ -13,11 +13,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from higs_cli.ni.result import Check
-from higs_cli.ni.stability import EIG_BACKWARD, axis_checks, hidden_modes
+from higs_cli.ni.stability import EIG_BACKWARD, HIDDEN_FACTOR, axis_checks, hidden_modes
 from higs_cli.plant import StateSpace
 
 _EPS = np.finfo(float).eps
-HIDDEN_FACTOR = 100.0  # measured: hidden modes < 0.01x the round-off level, visible ones > 1e10x
 
 
 @dataclass(frozen=True)

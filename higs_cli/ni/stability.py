@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from higs_cli.ni.poles import SAFETY, PoleSet, classify_poles, cluster_projector
+from higs_cli.ni.poles import SAFETY, PoleSet, classify_poles, cluster_projector, schur_cluster
 from higs_cli.ni.result import Check
 
 _EPS = np.finfo(float).eps
@@ -156,7 +156,49 @@ def axis_checks(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> AxisResult:
     return AxisResult(ps, tuple(checks), tuple(causes), tuple(undecided), stable, hurwitz, is_origin, tuple(freqs))
 
 
+HIDDEN_FACTOR = 100.0  # measured: hidden modes < 0.01x the round-off level, visible ones > 1e10x
+
+
+def _pbh(L, Z1, Bb, Cb, k: int, nBb: float, nCb: float) -> tuple[float, float]:
+    """(sigma_k(L B) / (||L|| ||B||), sigma_k(C Z1) / (||C|| ||Z1||)): PBH on an invariant subspace."""
+    LB, CZ = L @ Bb, Cb @ Z1
+    sc = np.linalg.svd(LB, compute_uv=False) if LB.size else np.zeros(0)
+    so = np.linalg.svd(CZ, compute_uv=False) if CZ.size else np.zeros(0)
+    ctr = float(sc[k - 1]) / max(np.linalg.norm(L, 2) * nBb, 1e-300) if sc.size >= k else 0.0
+    obs = float(so[k - 1]) / max(nCb * np.linalg.norm(Z1, 2), 1e-300) if so.size >= k else 0.0
+    return ctr, obs
+
+
 def hidden_modes(ps: PoleSet, B: np.ndarray, C: np.ndarray) -> list[tuple[complex, float, float, float]]:
+    """Per cluster: (centre, controllability, observability, round-off level), as
+    :func:`_hidden_modes_connected` gives them; a block-diagonal A (up to a permutation: a modal
+    realization) is split into its blocks first. Entries known to eps of their own magnitude cannot
+    couple blocks whose coupling entries are exactly zero, so each simple pole's PBH test is its own
+    block's, and the level no longer carries ||A|| / gap for a close pole of another block (iss: modes
+    7e-8 rad/s apart in different 2x2 blocks). A cluster with members in several blocks keeps the
+    test of the whole realization."""
+    from scipy.sparse.csgraph import connected_components
+
+    n = ps.Ab.shape[0]
+    ncomp, label = connected_components((np.abs(ps.Ab) + np.abs(ps.Ab.T)) > 0, directed=False)
+    if ncomp <= 1 or ps.VR is None:
+        return _hidden_modes_connected(ps, B, C)
+    # the block of each pole: where its right eigenvector lives (exactly, for a block-diagonal A)
+    block = np.array([label[int(np.argmax(np.abs(ps.VR[:, i])))] for i in range(n)])
+    # a pole repeated in several blocks is one cluster: its PBH test is joint (geometric multiplicity > 1)
+    joint = [c for c in ps.clusters if len({int(block[i]) for i in c.members}) > 1]
+    out = _hidden_modes_connected(ps, B, C, joint) if joint else []
+    Bb, Cb = B / ps.d[:, None], C * ps.d[None, :]
+    for k in range(ncomp):
+        idx = np.where(label == k)[0]
+        for h in _hidden_modes_connected(classify_poles(ps.Ab[np.ix_(idx, idx)]), Bb[idx], Cb[:, idx]):
+            if not any(abs(h[0] - c.center) <= c.radius + c.spread + 1e-12 * abs(c.center) for c in joint):
+                out.append(h)
+    return out
+
+
+def _hidden_modes_connected(ps: PoleSet, B: np.ndarray, C: np.ndarray,
+                            clusters=None) -> list[tuple[complex, float, float, float]]:
     """Per cluster: (centre, controllability, observability, round-off level).
 
     Controllability of the cluster's k poles: sigma_k(L B) / (||L|| ||B||), with L the left factor of its
@@ -169,7 +211,7 @@ def hidden_modes(ps: PoleSet, B: np.ndarray, C: np.ndarray) -> list[tuple[comple
     nA = max(np.linalg.norm(ps.Ab, 2), 1e-300)
     nBb, nCb = np.linalg.norm(Bb, 2), np.linalg.norm(Cb, 2)
     out = []
-    for c in ps.clusters:
+    for c in (ps.clusters if clusters is None else clusters):
         if c.center.imag < 0:
             continue  # the conjugate cluster says the same
         res = cluster_projector(ps, list(c.members))
@@ -188,12 +230,26 @@ def hidden_modes(ps: PoleSet, B: np.ndarray, C: np.ndarray) -> list[tuple[comple
             g = max(g, 1)
             Z1, L = Z1 @ Vh[-g:].conj().T, U[:, -g:].conj().T @ L
             k = g
-        LB, CZ = L @ Bb, Cb @ Z1
-        sc = np.linalg.svd(LB, compute_uv=False) if LB.size else np.zeros(0)
-        so = np.linalg.svd(CZ, compute_uv=False) if CZ.size else np.zeros(0)
-        ctr = float(sc[k - 1]) / max(np.linalg.norm(L, 2) * nBb, 1e-300) if sc.size >= k else 0.0
-        obs = float(so[k - 1]) / max(nCb * np.linalg.norm(Z1, 2), 1e-300) if so.size >= k else 0.0
+        ctr, obs = _pbh(L, Z1, Bb, Cb, k, nBb, nCb)
         lvl = SAFETY * _EPS * (n + nA * pn / max(gap, 1e-300))
+        if k == 1 and min(ctr, obs) <= HIDDEN_FACTOR * lvl and others.size:
+            # a close neighbour makes one eigenvector ill-determined (lvl ~ ||A|| / gap), but the pair's
+            # invariant subspace is not: if L B (C Z1) of the pole and its nearest neighbour has full
+            # rank 2, no left (right) eigenvector in it annihilates B (C), so both are controllable
+            # (observable); the pair's level uses its own gap to the remaining poles
+            j = int(np.argmin(np.abs(ps.poles - c.center) + np.where(np.arange(n) == c.members[0], np.inf, 0.0)))
+            pair = [c.members[0], j]
+            res2 = schur_cluster(ps.Ab, ps.poles, pair)
+            rest = np.delete(ps.poles, pair)
+            if res2 is not None:
+                _, Z2, L2, pn2 = res2
+                gap2 = float(np.min(np.abs(rest - c.center))) if rest.size else nA
+                lvl2 = SAFETY * _EPS * (n + nA * pn2 / max(gap2, 1e-300))
+                c2, o2 = _pbh(L2, Z2, Bb, Cb, 2, nBb, nCb)
+                if ctr <= HIDDEN_FACTOR * lvl and c2 > HIDDEN_FACTOR * lvl2:
+                    ctr = c2 * lvl / lvl2  # reported in units of this pole's level, as the others
+                if obs <= HIDDEN_FACTOR * lvl and o2 > HIDDEN_FACTOR * lvl2:
+                    obs = o2 * lvl / lvl2
         # a badly conditioned realization (cond(T) = 1e6) can put a visible mode below this level too:
         # its L B is then smaller than what eps-rounding of B moves it, i.e. the data cannot tell it
         # from a hidden one; that only skips the LMI, the verdict rests on the exact checks

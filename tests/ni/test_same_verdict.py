@@ -8,6 +8,9 @@ at 1e8 rad/s, three orders below the 1/w term's own uncertainty: never a confide
 
 from __future__ import annotations
 
+import os
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -73,3 +76,39 @@ def test_rotated_lossless_rigid_plants_are_ni():
         ss = rigid_flexible(rng.uniform(0.5, 2), rng.uniform(0.1, 1), rng.uniform(100, 1000), 0.0)
         r = certify(P(rotate(ss, np.random.default_rng(t)), f"rigid_rot{t}"))
         assert r.verdict == "ni", (t, r.summary)
+
+
+# the published benchmark models next to the project (../shared/real_models), or where HIGS_REAL_MODELS says
+REAL_MODELS = Path(os.environ.get("HIGS_REAL_MODELS", Path(__file__).resolve().parents[3] / "shared" / "real_models"))
+
+
+@pytest.mark.parametrize("name", ["iss", "iss_colloc"])
+def test_modal_benchmark_is_minimal(name):
+    """The ISS 1R model (270 states, modal 2x2 blocks, some modes 7e-8 rad/s apart in different blocks)
+    is minimal. Oracle, per block (the blocks are exactly decoupled, so eps-perturbations of the entries
+    cannot couple them): sigma_min of the PBH matrices [lambda I - A_k, B_k] and [lambda I - A_k; C_k] at
+    the block's eigenvalues is > 0 and moves by < 1e-3 of itself when every entry moves by one ulp: the
+    data decide it. Read from ../shared/real_models (not in the project); skipped where it is absent."""
+    from scipy.sparse.csgraph import connected_components
+
+    from higs_cli.io.files import load_plant
+
+    path = REAL_MODELS / f"{name}.yaml"
+    if not path.exists():
+        pytest.skip(f"{path} not present")
+    ss = load_plant(path).ss
+    rng = np.random.default_rng(0)
+    ulp = lambda M: M * (1 + np.finfo(float).eps * rng.choice([-1.0, 1.0], size=M.shape))  # noqa: E731
+    ncomp, label = connected_components((ss.A != 0) | (ss.A.T != 0), directed=False)
+    assert ncomp == ss.n_states // 2  # 135 decoupled 2x2 blocks
+    for k in range(ncomp):
+        idx = np.where(label == k)[0]
+        Ak, Bk, Ck = ss.A[np.ix_(idx, idx)], ss.B[idx], ss.C[:, idx]
+        Ap, Bp, Cp = ulp(Ak), ulp(Bk), ulp(Ck)
+        for lam, lp in zip(np.sort_complex(np.linalg.eigvals(Ak)), np.sort_complex(np.linalg.eigvals(Ap))):
+            for M, Mp in ((np.hstack([lam * np.eye(2) - Ak, Bk]), np.hstack([lp * np.eye(2) - Ap, Bp])),
+                          (np.vstack([lam * np.eye(2) - Ak, Ck]), np.vstack([lp * np.eye(2) - Ap, Cp]))):
+                s0, s1 = (np.linalg.svd(X, compute_uv=False)[-1] for X in (M, Mp))
+                assert s0 > 0 and abs(s1 - s0) < 1e-3 * s0
+    r = certify(P(ss, name))
+    assert r.check("minimal").passed, r.check("minimal").detail
