@@ -6,19 +6,21 @@ gain mode, i in G), linear dynamics on xi_S = (x, u_I) with u_G = K_G C_G x:
 
     x' = (A + B_G K_G C_G) x + B_I u_I,   u_I' = Omega_I C_I x,   u_G' = K_G C_G x'.
 
-A quadratic V(x, u) = (x, u)' P (x, u) (one P; in gain mode it is evaluated at u_G = K_G e_G, so V is
-continuous across every switch) decreases along every solution when, for every mode combination,
+V is piecewise quadratic: each channel's sector is split into N sub-sectors u_i in [l/N, (l+1)/N] k_i e_i,
+and on the region r (a sub-sector or gain mode per channel) V = xi' P_r xi - sum_{i in G} s_i F_i with
+P_r = P + sum_i sum_{l <= r_i} He(h_il n_il') (n_il xi = u_i - (l/N) k_i e_i: V is continuous across every
+sub-sector boundary) and F_i = omega_i e_i^2 - k_i e_i de_i/dt, the gain-mode condition (>= 0 in gain mode,
+>= 0 where a channel enters it, <= 0 where it leaves: with s >= 0, V never jumps up at a switch). For
+every region, with multipliers >= 0,
 
-    He(E_S' P M_S) + sum_{i in I} (a_i u_i (k_i e_i - u_i) + b_i e_i (k_i e_i - u_i))
-                   + sum_{i in G} g_i e_i (omega_i e_i - k_i de_i/dt)  <=  -t I      (a, b, g >= 0)
+    dV/dt + sector terms of the sub-sectors + sum_{i in G} g_i F_i  <=  -t |xi_S|^2,
+    V - sector terms - sum_{i in G} p_i F_i  >=  t |xi_S|^2.
 
-(xi = E_S xi_S, xi' = M_S xi_S): in integrator mode (e, u) lies in the sector, where
-u (k e - u) >= 0 and e (k e - u) >= 0; a HIGS is in gain mode only when integrating would leave the
-sector, omega e^2 >= k e de/dt. Positivity: P - sum_i (a'_i u_i (k_i e_i - u_i) + b'_i e_i (k_i e_i - u_i))
->= t I. omega enters affinely with the multipliers fixed, so one (P, multipliers) valid at both ends
-of [omega_lo, omega_hi] is valid on the whole range. The omega_h-free W is a feasible point
-(its dissipation term is b = nu omega / k), so this certificate is never weaker in exact arithmetic.
-Every result is re-checked in the plant file's coordinates in 50 digits (:mod:`higs_cli.loop.recheck`).
+N = 1, h = 0, s = 0 is the single quadratic; the omega_h-free W is a feasible point of it (its
+dissipation term is b = nu omega / k), so this certificate is never weaker in exact arithmetic. omega
+enters affinely with the multipliers fixed, so one solution valid at both ends of [omega_lo, omega_hi]
+is valid on the segment between them. Every result is re-checked in the plant file's coordinates in 50
+digits (:mod:`higs_cli.loop.recheck`), V's pieces rebuilt there exactly continuous.
 """
 
 from __future__ import annotations
@@ -47,116 +49,214 @@ def combos(m: int) -> list[tuple[int, ...]]:
     return [G for r in range(m + 1) for G in itertools.combinations(range(m), r)]
 
 
-def decrease_form(A, B, C, k_h, omega, P, G: tuple[int, ...], a, b, g):
-    """The decrease matrix of mode combination G (float arrays or object arrays of mpmath numbers).
-
-    ``a``, ``b`` (per channel, used for integrating channels) and ``g`` (gain-mode channels) are the
-    multipliers; rows of xi_S = (x, u_I)."""
+def _mode_rows(A, B, C, k_h, omega, G: tuple[int, ...]):
+    """Rows (in xi_S = (x, u_I)) of xi = E xi_S, xi', e, de/dt, d^2e/dt^2 in mode combination G."""
     n, m = A.shape[0], B.shape[1]
     I = [i for i in range(m) if i not in G]
-    ns = n + len(I)
-    eye = np.eye(ns)
+    eye = np.eye(n + len(I))
     X = eye[:n]
     U = {i: eye[n + j] for j, i in enumerate(I)}
     e = C @ X  # rows: e_i in xi_S
-    u_rows = [U[i] if i in U else k_h[i] * e[i] for i in range(m)]
-    E = np.vstack([X] + [u_rows[i][None] for i in range(m)])  # xi = E xi_S
-    xdot = A @ X + B @ np.vstack([u_rows[i][None] for i in range(m)])
+    u_rows = np.vstack([(U[i] if i in U else k_h[i] * e[i])[None] for i in range(m)])
+    E = np.vstack([X, u_rows])
+    xdot = A @ X + B @ u_rows
     edot = C @ xdot
-    udot = [omega[i] * e[i] if i in U else k_h[i] * edot[i] for i in range(m)]
-    Mdot = np.vstack([xdot] + [udot[i][None] for i in range(m)])
-    H = E.T @ P @ Mdot
-    out = H + H.T
+    udot = np.vstack([(omega[i] * e[i] if i in U else k_h[i] * edot[i])[None] for i in range(m)])
+    eddot = C @ (A @ xdot + B @ udot)
+    return I, U, E, np.vstack([xdot, udot]), e, edot, eddot
+
+
+def switch_forms(k_h, omega, i, e, edot, eddot):
+    """(F_i, dF_i/dt) as symmetric matrices: F_i = omega_i e_i^2 - k_i e_i de_i/dt, the gain-mode
+    condition of channel i (>= 0 while it is in gain mode, >= 0 on entry, <= 0 on exit)."""
+    F = omega[i] * _sym(e[i], e[i]) - k_h[i] * _sym(e[i], edot[i])
+    dF = 2 * omega[i] * _sym(e[i], edot[i]) - k_h[i] * (_sym(edot[i], edot[i]) + _sym(e[i], eddot[i]))
+    return F, dF
+
+
+def _sector_terms(k_h, I, U, e, a, b, c, sector):
+    """sum over integrating channels of a (u - lo k e)(hi k e - u) + b e (hi k e - u) + c e (u - lo k e):
+    each factor pair is >= 0 where u lies between lo k e and hi k e (the sub-sector [lo, hi])."""
+    out = 0
     for i in I:
-        out = out + a[i] * _sym(U[i], k_h[i] * e[i] - U[i]) + b[i] * _sym(e[i], k_h[i] * e[i] - U[i])
+        lo, hi = sector[i] if sector is not None else (0, 1)
+        low, up = U[i] - lo * k_h[i] * e[i], hi * k_h[i] * e[i] - U[i]
+        out = out + a[i] * _sym(low, up) + b[i] * _sym(e[i], up)
+        if c is not None:
+            out = out + c[i] * _sym(e[i], low)
+    return out
+
+
+def decrease_form(A, B, C, k_h, omega, P, G: tuple[int, ...], a, b, g, s=None, c=None, sector=None):
+    """The decrease matrix of mode combination G (float arrays or object arrays of mpmath numbers).
+
+    ``a``, ``b``, ``c`` (per channel, used for integrating channels, in their sub-sector ``sector[i]``
+    = (lo, hi), default (0, 1)) and ``g`` (gain-mode channels) are the multipliers; ``s`` (per channel,
+    >= 0) the mode-dependent piece of V: in mode G, V = xi' P xi - sum_{i in G} s_i F_i. Rows of xi_S."""
+    I, U, E, Mdot, e, edot, eddot = _mode_rows(A, B, C, k_h, omega, G)
+    H = E.T @ P @ Mdot
+    out = H + H.T + _sector_terms(k_h, I, U, e, a, b, c, sector)
     for i in G:
-        out = out + g[i] * _sym(e[i], omega[i] * e[i] - k_h[i] * edot[i])
+        F, dF = switch_forms(k_h, omega, i, e, edot, eddot)
+        out = out + g[i] * F
+        if s is not None:
+            out = out - s[i] * dF
     return 0.5 * (out + out.T)
 
 
 def positivity_form(C, k_h, P, a, b):
+    """Positivity of V = xi' P xi on the sector (every channel integrating), (x, u) rows."""
+    n, m = C.shape[1], C.shape[0]
+    eye = np.eye(n + m)
+    e = C @ eye[:n]
+    U = {i: eye[n + i] for i in range(m)}
+    out = P - _sector_terms(k_h, range(m), U, e, a, b, None, None)
+    return 0.5 * (out + out.T)
+
+
+def mode_positivity_form(A, B, C, k_h, omega, P, G: tuple[int, ...], a, b, s, p, c=None, sector=None):
+    """Positivity of V in mode combination G on xi_S, where F_i >= 0 for i in G and the integrating
+    channels lie in their sub-sectors: E' P E - sector terms - sum_{i in G} (s_i + p_i) F_i (p >= 0)."""
+    I, U, E, _Mdot, e, edot, eddot = _mode_rows(A, B, C, k_h, omega, G)
+    out = E.T @ P @ E - _sector_terms(k_h, I, U, e, a, b, c, sector)
+    for i in G:
+        F, _dF = switch_forms(k_h, omega, i, e, edot, eddot)
+        out = out - (s[i] + p[i]) * F
+    return 0.5 * (out + out.T)
+
+
+SUBSECTORS = 8  # integrator-mode sector of each channel split at u = (l / N) k e, l = 1..N-1 (m <= 2)
+
+
+def subsectors(m: int) -> int:
+    """How many pieces each channel's sector is split into (fewer for many channels: N^m regions)."""
+    return SUBSECTORS if m <= 2 else 1
+
+
+def regions(m: int, N: int) -> list[tuple[int, ...]]:
+    """Every region of the state space: per channel its sub-sector 0..N-1 (integrating) or N (gain mode)."""
+    return list(itertools.product(range(N + 1), repeat=m))
+
+
+def region_P(P, h, C, k_h, r: tuple[int, ...], N: int):
+    """V's matrix on region r (rows of xi = (x, u)): P + sum_i sum_{l <= min(r_i, N - 1)}
+    He(h_il n_il'), n_il xi = u_i - (l / N) k_i e_i. Across the boundary n_il xi = 0 between pieces l - 1
+    and l the difference is 2 (h_il xi)(n_il xi) = 0: V is continuous (gain mode continues piece N - 1)."""
     n, m = C.shape[1], C.shape[0]
     eye = np.eye(n + m)
     e = C @ eye[:n]
     out = P
     for i in range(m):
-        u = eye[n + i]
-        out = out - a[i] * _sym(u, k_h[i] * e[i] - u) - b[i] * _sym(e[i], k_h[i] * e[i] - u)
-    return 0.5 * (out + out.T)
+        for l in range(1, min(r[i], N - 1) + 1):
+            nrow = eye[n + i] - (l * k_h[i] / N) * e[i]  # exact in binary for the re-check (l / N times k)
+            out = out + 2 * _sym(h[i][l - 1], nrow)
+    return out
+
+
+def _forms(A, B, C, k_h, omegas, P, mult):
+    """Every LMI matrix of the certificate: (decrease matrices, positivity matrices)."""
+    m = B.shape[1]
+    N = subsectors(m)
+    h, s = mult["h"], mult["s"]
+    dec, pos = [], []
+    for om in omegas:
+        for ri, r in enumerate(regions(m, N)):
+            G = tuple(i for i in range(m) if r[i] == N)
+            sector = [(r[i] / N, (r[i] + 1) / N) if r[i] < N else None for i in range(m)]
+            Pr = region_P(P, h, C, k_h, r, N)
+            a, b, c, g = mult["decrease"][ri]
+            dec.append(decrease_form(A, B, C, k_h, om, Pr, G, a, b, g, s, c, sector))
+            a, b, c, p = mult["positivity"][ri]
+            pos.append(mode_positivity_form(A, B, C, k_h, om, Pr, G, a, b, s, p, c, sector))
+    return dec, pos
+
+
+def _split(v, m: int, nx: int):
+    """The variables after P from one vector: h (per channel and boundary), s, then per region the
+    decrease multipliers (a, b, c, g) and the positivity ones (a', b', c', p)."""
+    N = subsectors(m)
+    nr = len(regions(m, N))
+    nh = m * (N - 1) * nx
+    h = v[:nh].reshape(m, N - 1, nx)
+    s = v[nh:nh + m]
+    rest = v[nh + m:]
+    return {"h": h, "s": s, "decrease": rest[:4 * m * nr].reshape(nr, 4, m),
+            "positivity": rest[4 * m * nr:8 * m * nr].reshape(nr, 4, m)}
+
+
+def _nvars(m: int, nx: int) -> tuple[int, int]:
+    """(free variables h, sign-constrained multipliers)."""
+    N = subsectors(m)
+    return m * (N - 1) * nx, m + 8 * m * len(regions(m, N))
 
 
 @dataclass(frozen=True)
 class FixedSolve:
     P_hat: np.ndarray  # (x^, u) coordinates, normalized time
-    mult: dict[str, np.ndarray]  # a, b, g (per combination), a_p, b_p
+    mult: dict[str, np.ndarray]  # h (V's pieces), s (V's gain-mode piece), per-region multipliers
     t: float
     status: str
-    worst: float  # largest eigenvalue of the decrease matrices / smallest of positivity (scaled check)
+    worst: float  # largest eigenvalue of the decrease matrices (scaled check)
     passed: bool
 
 
 def solve(data: LoopData, k_h: np.ndarray, omegas: list[np.ndarray]) -> FixedSolve:
-    """Maximize t over (P, multipliers) with ||P|| <= 1, for every combination and every omega in
+    """Maximize t over (P, h, multipliers) with ||P|| <= 1, for every region and every omega in
     ``omegas`` (rad/s per channel; the ends of a range), then check the result in float64."""
     A, B, C, w0 = data.A, data.B, data.C, data.w0
     n, m = data.n, data.m
     nx = n + m
     basis = sym_basis(nx)
-    cs = combos(m)
     om_hat = [np.asarray(w, float) / w0 for w in omegas]
-    nmul = 3 * m * len(cs) + 2 * m  # a, b, g per combination; a', b'
-    zero_m = np.zeros(m)
+    nh, nmul = _nvars(m, nx)
+    nv = nh + nmul
+    zero = np.zeros((nx, nx))
 
-    def mult_split(v):
-        per = v[:3 * m * len(cs)].reshape(len(cs), 3, m)
-        return per, v[3 * m * len(cs):3 * m * len(cs) + m], v[3 * m * len(cs) + m:]
+    def unit(j):
+        v = np.zeros(nv)
+        if j >= 0:
+            v[j] = 1.0
+        return _split(v, m, nx)
 
+    # every LMI is affine in (P, h, multipliers) (region_P is linear in h): one matrix per variable
+    per_var = [_forms(A, B, C, k_h, om_hat, S, unit(-1)) for S in basis]
+    per_var += [_forms(A, B, C, k_h, om_hat, zero, unit(j)) for j in range(nv)]
     blocks = []
-    for om in om_hat:
-        for ci, G in enumerate(cs):
-            F = [-decrease_form(A, B, C, k_h, om, S, G, zero_m, zero_m, zero_m) for S in basis]
-            for j in range(nmul):
-                v = np.zeros(nmul)
-                v[j] = 1.0
-                per, _ap, _bp = mult_split(v)
-                F.append(-decrease_form(A, B, C, k_h, om, np.zeros((nx, nx)), G, *per[ci]))
-            ns = F[0].shape[0]
-            blocks.append(LMIBlock(np.zeros((ns, ns)), np.array(F)))
-    Fp = [positivity_form(C, k_h, S, zero_m, zero_m) for S in basis]
-    for j in range(nmul):
-        v = np.zeros(nmul)
-        v[j] = 1.0
-        _per, ap, bp = mult_split(v)
-        Fp.append(positivity_form(C, k_h, np.zeros((nx, nx)), ap, bp))
-    blocks.append(LMIBlock(np.zeros((nx, nx)), np.array(Fp)))
-    Fb = [-S for S in basis] + [np.zeros((nx, nx))] * nmul
+    for q in range(len(per_var[0][0])):
+        F = np.array([-f[0][q] for f in per_var])
+        blocks.append(LMIBlock(np.zeros(F.shape[1:]), F))
+    for q in range(len(per_var[0][1])):
+        F = np.array([f[1][q] for f in per_var])
+        blocks.append(LMIBlock(np.zeros(F.shape[1:]), F))
+    Fb = [-S for S in basis] + [zero] * nv
     blocks.append(LMIBlock(np.eye(nx), np.array(Fb), with_t=False))
     nb = basis.shape[0]
-    lower = np.concatenate([np.full(nb, -np.inf), np.zeros(nmul)])
-    upper = np.full(nb + nmul, np.inf)
+    lower = np.concatenate([np.full(nb + nh, -np.inf), np.zeros(nmul)])
+    upper = np.full(nb + nv, np.inf)
     sol = maximize_margin(blocks, lower, upper, t_max=1.0)
     P = np.einsum("k,kij->ij", sol.v[:nb], basis)
     P = 0.5 * (P + P.T)
-    per, ap, bp = mult_split(np.clip(sol.v[nb:], 0.0, None))
-    worst_d, tol_d = -np.inf, 0.0
-    for om in om_hat:
-        for ci, G in enumerate(cs):
-            M = decrease_form(A, B, C, k_h, om, P, G, *per[ci])
-            worst_d = max(worst_d, float(np.linalg.eigvalsh(M)[-1]))
-            tol_d = max(tol_d, 100.0 * M.shape[0] * _EPS * float(np.linalg.norm(M) + np.linalg.norm(P)))
-    Mp = positivity_form(C, k_h, P, ap, bp)
-    pmin = float(np.linalg.eigvalsh(Mp)[0])
-    passed = worst_d < -tol_d and pmin > 100.0 * nx * _EPS * float(np.linalg.norm(Mp))
-    return FixedSolve(P, {"per_combination": per, "a_p": ap, "b_p": bp}, sol.t, str(sol.status),
-                      worst_d, bool(passed))
+    v = sol.v[nb:].copy()
+    v[nh:] = np.clip(v[nh:], 0.0, None)
+    mult = _split(v, m, nx)
+    dec, pos = _forms(A, B, C, k_h, om_hat, P, mult)
+    worst_d = max(float(np.linalg.eigvalsh(M)[-1]) for M in dec)
+    tol_d = max(100.0 * M.shape[0] * _EPS * float(np.linalg.norm(M) + np.linalg.norm(P)) for M in dec)
+    pmin = min(float(np.linalg.eigvalsh(M)[0]) / (100.0 * M.shape[0] * _EPS * float(np.linalg.norm(M)))
+               for M in pos)
+    passed = worst_d < -tol_d and pmin > 1.0
+    return FixedSolve(P, mult, sol.t, str(sol.status), worst_d, bool(passed))
 
 
 def plant_coordinates(data: LoopData, k_h: np.ndarray, omegas: list[np.ndarray], fs: FixedSolve):
-    """(P in the plant's (x, u) and real time, the re-check there: decrease max over combinations and
+    """(P in the plant's (x, u) and real time, the re-check there: decrease max over regions and
     omegas, positivity min) in 50 digits, diagonally scaled (:mod:`higs_cli.loop.recheck`).
 
-    In normalized time tau = w0 t the decrease form is dV/dtau + (a, b) sector terms + g e (omega e -
-    k de/dt) / w0; times w0 it is the real-time form with sector multipliers w0 (a, b) and the same g."""
+    xi_hat = S xi, so P = S' P_hat S and h = S' h_hat; the boundary rows n are rebuilt from the plant's
+    C (n_hat S = n), so V stays exactly continuous in the re-check. In normalized time tau = w0 t the
+    decrease form is dV/dtau + sector terms + g F_hat - s dF_hat/dtau with F_hat = F / w0; times w0 it is
+    the real-time form with sector multipliers w0 (a, b, c), the same g, s / w0 (V's piece
+    s F_hat = (s / w0) F) and p / w0."""
     import mpmath as mp
 
     from higs_cli.loop import recheck
@@ -167,24 +267,28 @@ def plant_coordinates(data: LoopData, k_h: np.ndarray, omegas: list[np.ndarray],
     P = S.T @ fs.P_hat @ S
     P = 0.5 * (P + P.T)
     ss = data.ss
-    per = np.array(fs.mult["per_combination"], float, copy=True)
-    per[:, :2, :] *= data.w0
-    dmax, prec = -np.inf, "float64 after 50-digit assembly"
+    mu = fs.mult
+    dec_m = np.array(mu["decrease"], float, copy=True)
+    dec_m[:, :3, :] *= data.w0
+    pos_m = np.array(mu["positivity"], float, copy=True)
+    pos_m[:, 3, :] /= data.w0
+    h = np.einsum("ji,clj->cli", S, np.asarray(mu["h"], float))
+    dmax, pmin, prec = -np.inf, np.inf, "float64 after 50-digit assembly"
     with mp.workdps(recheck.DPS):
         A, B, C, Pm = recheck._mp(ss.A), recheck._mp(ss.B), recheck._mp(ss.C), recheck._mp(P)
-        kk = recheck._mp(k_h)
-        for om in omegas:
-            omm = recheck._mp(om)
-            for ci, G in enumerate(combos(m)):
-                M = decrease_form(A, B, C, kk, omm, Pm, G, *(recheck._mp(v) for v in per[ci]))
-                v, f64 = recheck._extreme(M, True)
-                dmax = max(dmax, v)
-                prec = prec if f64 else "50 digits"
-        Mp = positivity_form(C, kk, Pm, recheck._mp(fs.mult["a_p"]), recheck._mp(fs.mult["b_p"]))
-        pmin, f64 = recheck._extreme(Mp, False)
-        prec = prec if f64 else "50 digits"
+        mm = {"h": recheck._mp(h), "s": recheck._mp(np.asarray(mu["s"], float) / data.w0),
+              "decrease": recheck._mp(dec_m), "positivity": recheck._mp(pos_m)}
+        dec, pos = _forms(A, B, C, recheck._mp(k_h), [recheck._mp(om) for om in omegas], Pm, mm)
+        for M in dec:
+            v, f64 = recheck._extreme(M, True)
+            dmax = max(dmax, v)
+            prec = prec if f64 else "50 digits"
+        for M in pos:
+            v, f64 = recheck._extreme(M, False)
+            pmin = min(pmin, v)
+            prec = prec if f64 else "50 digits"
         Pmin, _ = recheck._extreme(0.5 * (Pm + Pm.T), False)
-    return P, recheck.PlantCheck(dmax, pmin, Pmin, prec)
+    return (P, h, np.asarray(mu["s"], float) / data.w0), recheck.PlantCheck(dmax, pmin, Pmin, prec)
 
 
 @dataclass(frozen=True)
@@ -197,12 +301,22 @@ class FixedOmegaCertificate:
     scales_certified: tuple[float, ...]  # scales of K_h with a certificate (no claim between them)
     scales_checked: tuple[float, ...]
     plant_check: Any  # recheck.PlantCheck at c = 1, or None
-    P: np.ndarray | None
+    P: np.ndarray | None  # V's matrix on the first piece of the sector, plant coordinates (x, u)
     reason: str
+    h: np.ndarray | None = None  # (m, N - 1, n + m): V's pieces, region_P
+    s: np.ndarray | None = None  # (m,): V's gain-mode piece (real time)
+    k_h_used: tuple[float, ...] = ()  # the K_h the published V is for (scale 1)
 
     @property
     def largest_certified_scale(self) -> float | None:
         return max(self.scales_certified) if self.scales_certified else None
+
+    def lyapunov(self, ss, omega, x: np.ndarray, u: np.ndarray, gain: np.ndarray) -> np.ndarray:
+        """V along samples (rows of x, u; ``gain`` True where a channel is in gain mode) for the
+        certificate at K_h and one ``omega`` (rad/s per channel) in its range."""
+        assert self.P is not None and self.h is not None and self.s is not None
+        return lyapunov_value(ss.A, ss.B, ss.C, np.asarray(self.k_h_used, float), np.asarray(omega, float),
+                              self.P, self.h, self.s, x, u, gain)
 
     def to_dict(self) -> dict[str, Any]:
         return {"verdict": self.verdict, "omega_h_rad_s": [list(self.omega_h_lo), list(self.omega_h_hi)],
@@ -215,16 +329,34 @@ class FixedOmegaCertificate:
                 "reason": self.reason}
 
 
+def lyapunov_value(A, B, C, k_h, omega, P, h, s, x, u, gain) -> np.ndarray:
+    """The piecewise-quadratic V at samples: per channel its piece (gain mode, or the sub-sector of
+    u_i / (k_i e_i) while integrating), V = xi' P_r xi - sum_{i in gain mode} s_i F_i (plant coordinates)."""
+    x, u, gain = np.atleast_2d(x), np.atleast_2d(u), np.atleast_2d(gain).astype(bool)
+    m = B.shape[1]
+    N = h.shape[1] + 1
+    out = np.empty(x.shape[0])
+    for q in range(x.shape[0]):
+        e = C @ x[q]
+        ratio = np.divide(u[q], k_h * e, out=np.zeros(m), where=e != 0)
+        r = tuple(N if gain[q, i] else int(min(max(np.floor(N * ratio[i]), 0), N - 1)) for i in range(m))
+        xi = np.concatenate([x[q], u[q]])
+        v = xi @ region_P(P, list(h), C, k_h, r, N) @ xi
+        edot = C @ (A @ x[q] + B @ u[q])
+        out[q] = v - sum(s[i] * (omega[i] * e[i] ** 2 - k_h[i] * e[i] * edot[i]) for i in range(m) if gain[q, i])
+    return out
+
+
 REFINE = 5  # bisection steps above the largest certified scale (points checked; no claim between them)
 
 
 def solve_and_check(data: LoopData, k_h: np.ndarray, omegas: list[np.ndarray]):
-    """(FixedSolve, P in plant coordinates or None, its PlantCheck or None) for one gain."""
+    """(FixedSolve, V's pieces (P, h, s) in plant coordinates or None, their PlantCheck or None) for one gain."""
     fs = solve(data, k_h, omegas)
     if not fs.passed:
         return fs, None, None
-    P, pc = plant_coordinates(data, k_h, omegas, fs)
-    return fs, P, pc
+    V, pc = plant_coordinates(data, k_h, omegas, fs)
+    return fs, V, pc
 
 
 def certify_fixed_omega(data: LoopData, k_h: np.ndarray, omega_lo: np.ndarray, omega_hi: np.ndarray,
@@ -235,7 +367,7 @@ def certify_fixed_omega(data: LoopData, k_h: np.ndarray, omega_lo: np.ndarray, o
     if not data.hurwitz:
         return FixedOmegaCertificate(LoopVerdict.NOT_CERTIFIED, tuple(omega_lo), tuple(omega_hi), (), (1.0,), None, None,
                                      "A is not Hurwitz: at u = 0 no quadratic V decreases")
-    fs, P, pc = solve_and_check(data, k_h, omegas)
+    fs, V, pc = solve_and_check(data, k_h, omegas)
     ok = pc is not None and pc.passed
     certified, checked = [1.0] if ok else [], [1.0]
     def test(s: float) -> None:
@@ -264,5 +396,6 @@ def certify_fixed_omega(data: LoopData, k_h: np.ndarray, omega_lo: np.ndarray, o
         verdict = LoopVerdict.NOT_CERTIFIED
         reason = (f"no (P, multipliers) found whose LMIs clear their round-off level (largest decrease eigenvalue "
                   f"{fs.worst:.3g}; solver status {fs.status}, not trusted)")
+    P, h, s_g = V if ok else (None, None, None)
     return FixedOmegaCertificate(verdict, tuple(omega_lo), tuple(omega_hi), tuple(sorted(certified)), tuple(sorted(checked)),
-                                 pc, P if ok else None, reason)
+                                 pc, P, reason, h, s_g, tuple(map(float, k_h)))

@@ -68,28 +68,32 @@ def test_fixed_omega_certifies_beyond_the_omega_free_range_and_simulation_agrees
     fx = res.fixed_omega_h
     assert fx.verdict == "certified" and 1.0 in fx.scales_certified
     assert fx.plant_check.passed and fx.plant_check.decrease_max_eig < 0 < fx.plant_check.positivity_min_eig
-    _assert_runs_decay(ss, ctrl, fx.P)
+    _assert_runs_decay(ss, ctrl, lambda x, u, gain: fx.lyapunov(ss, [w], x, u, gain), fx.P)
 
 
-def _assert_runs_decay(ss, ctrl, P):
-    """Exact runs from several initial states decay, and V = (x, u)' P (x, u) never increases beyond
-    round-off along them."""
+def _assert_runs_decay(ss, ctrl, V_of, P):
+    """Exact runs from several initial states decay, and the published piecewise-quadratic V (its
+    piece chosen here from the simulated mode and u / (k e)) never increases beyond round-off along them."""
+    from higs_cli.sim.trajectory import MODE_GAIN
+
     rng = np.random.default_rng(3)
     for x0 in [(1.0, 0.5, 0.0, 0.0), (0.0, 0.0, 3.0, -2.0)] + [tuple(rng.normal(size=4)) for _ in range(3)]:
         g, tr = _growth(ss, ctrl, x0, 40 * 2 * np.pi / W_SLOW)
         assert g < 0.5
         z = np.hstack([tr.x, tr.x_h])
-        V = np.einsum("ki,ij,kj->k", z, P, z)
+        V = V_of(tr.x, tr.x_h, tr.mode == MODE_GAIN)
         size = np.einsum("ki,ij,kj->k", np.abs(z), np.abs(P), np.abs(z))
         assert np.max(np.diff(V)) <= 1e-9 * np.max(size)
         assert V[-1] < V[0]
 
 
-def test_designed_controller_fixed_omega_doubles_the_certified_scale():
+def test_designed_controller_fixed_omega_triples_the_certified_scale():
     """The controller `higs design` delivers for noncollocated_chain2 (k_h = 32.76, omega_h = 2360 rad/s):
-    the omega_h-free range ends at 1.008 x K_h, the fixed-omega_h certificate holds at 2.24 x K_h (it is
-    refused at 3.02 x: the issue's 3 x is not reached), and the exact simulation confirms the loop at
-    that scale."""
+    the omega_h-free range ends at 1.008 x K_h, the piecewise-quadratic fixed-omega_h certificate holds at
+    more than 3 x that scale (the issue's target), and the exact simulation confirms the loop there, with
+    the published V non-increasing along the runs."""
+    from higs_cli.loop.fixed_omega import lyapunov_value
+
     p, _G0 = _chain()
     k, w = 32.76180013, 2360.488352
     res = certify_loop(p, Controller("higs", (k,), (w,)), engine="continuous", omega_h_range=([w], [w]))
@@ -97,10 +101,14 @@ def test_designed_controller_fixed_omega_doubles_the_certified_scale():
     assert res.verdict == "certified" and 1.0 <= base < 1.02
     fx = res.fixed_omega_h
     top = fx.largest_certified_scale
-    assert fx.verdict == "certified" and top >= 2.0 * base
-    _f, P, pc = solve_and_check(loop_data(p.ss), np.array([top * k]), [np.array([w])])
+    assert fx.verdict == "certified" and top >= 3.0 * base
+    _f, V, pc = solve_and_check(loop_data(p.ss), np.array([top * k]), [np.array([w])])
     assert pc.passed
-    _assert_runs_decay(p.ss, Controller("higs", (top * k,), (w,)), P)
+    P, h, s = V
+    ss = p.ss
+    _assert_runs_decay(ss, Controller("higs", (top * k,), (w,)),
+                       lambda x, u, gain: lyapunov_value(ss.A, ss.B, ss.C, np.array([top * k]), np.array([w]),
+                                                         P, h, s, x, u, gain), P)
 
 
 def test_omega_range_end_points_and_cli(tmp_path):
@@ -170,3 +178,51 @@ def test_sector_facts_used_in_integrator_mode():
             for s in (F(0), F(1, 4), F(1, 2), F(1)):
                 u = s * k * e  # every point of the sector, as a fraction of the way from 0 to k e
                 assert u * (k * e - u) >= 0 and e * (k * e - u) >= 0
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_pieces_of_V_are_continuous_and_the_gain_piece_derivative_is_exact(seed):
+    """V's pieces agree on every boundary u_i = (l / N) k_i e_i (exact rational arithmetic on random
+    data), and in gain mode the decrease matrix with s is d/dt (V - s F) + g F: compared with a central
+    difference of V - s F along the exact gain-mode flow expm((A + B K C) t) x."""
+    from fractions import Fraction as Fr
+
+    from scipy.linalg import expm
+
+    from higs_cli.loop.fixed_omega import decrease_form, region_P, switch_forms
+
+    rng = np.random.default_rng(seed)
+    n, m, N = 3, 1, 4
+    rat = lambda a: np.vectorize(lambda v: Fr(int(round(v * 8)), 8), otypes=[object])(a)
+    C, k = rat(rng.normal(size=(m, n))), np.array([Fr(3, 2)], object)
+    P = rat(rng.normal(size=(n + m, n + m)))
+    P = P + P.T
+    h = [rat(rng.normal(size=(N - 1, n + m)))]
+    for l in range(1, N):
+        x = rat(rng.normal(size=n))
+        xi = np.concatenate([x, [Fr(l, N) * k[0] * (C @ x)[0]]])  # on the boundary between pieces l - 1 and l
+        assert xi @ region_P(P, h, C, k, (l - 1,), N) @ xi == xi @ region_P(P, h, C, k, (l,), N) @ xi
+    x = rat(rng.normal(size=n))  # gain mode continues the last piece
+    xi = np.concatenate([x, [k[0] * (C @ x)[0]]])
+    assert xi @ region_P(P, h, C, k, (N - 1,), N) @ xi == xi @ region_P(P, h, C, k, (N,), N) @ xi
+    # the gain-mode derivative, in float
+    A, B = rng.normal(size=(n, n)) - 2 * np.eye(n), rng.normal(size=(n, m))
+    Cf, kf, om = C.astype(float), np.array([1.5]), np.array([0.7])
+    Pf = region_P(P.astype(float), [h[0].astype(float)], Cf, kf, (N,), N)
+    s, g = np.array([0.3]), np.array([0.4])
+    Acl = A + kf[0] * B @ Cf
+    x0 = rng.normal(size=n)
+
+    def W(t):
+        x = expm(Acl * t) @ x0
+        u = kf * (Cf @ x)
+        xi = np.concatenate([x, u])
+        e, ed = Cf @ x, Cf @ (A @ x + B @ u)
+        return xi @ Pf @ xi - s[0] * (om[0] * e[0] ** 2 - kf[0] * e[0] * ed[0]), om[0] * e[0] ** 2 - kf[0] * e[0] * ed[0]
+
+    dt = 1e-5
+    want = (W(dt)[0] - W(-dt)[0]) / (2 * dt) + g[0] * W(0)[1]
+    got = x0 @ decrease_form(A, B, Cf, kf, om, Pf, (0,), None, None, g, s) @ x0
+    assert got == pytest.approx(want, rel=1e-6, abs=1e-8)
+    F, _dF = switch_forms(kf, om, 0, Cf, Cf @ Acl, Cf @ Acl @ Acl)
+    assert x0 @ F @ x0 == pytest.approx(W(0)[1], rel=1e-12)
