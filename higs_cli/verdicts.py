@@ -60,6 +60,7 @@ class Guarantee(_Word):
     FITTED_MODEL = "fitted_model"  # the theorem for the fitted NI model, not for the measured device
     LOOP_CONTINUOUS = "loop_continuous"  # the loop certificate, continuous HIGS loop
     LOOP_DISCRETE = "loop_discrete"  # the loop certificate, sampled HIGS loop
+    LOOP_CONTINUOUS_FIXED_OMEGA_H = "loop_continuous_fixed_omega_h"  # the fixed-omega_h certificate, delivered omega_h
 
     @classmethod
     def of_loop(cls, engine: str) -> "Guarantee":
@@ -73,7 +74,8 @@ GUARANTEE_JOIN = "+"
 class GuaranteeKind(_Word):
     """What proves an entry of ``DesignResult.guarantees`` (strongest first in :data:`KIND_RANK`)."""
 
-    LOOP_CERTIFICATE = "loop_certificate"  # the loop certificate of the delivered controller
+    LOOP_CERTIFICATE = "loop_certificate"  # the loop certificate of the delivered controller (every omega_h)
+    LOOP_CERTIFICATE_FIXED_OMEGA_H = "loop_certificate_fixed_omega_h"  # the same, for the delivered omega_h only
     NI_THEOREM = "ni_theorem"  # K_h^-1 - G(0) > 0 on an NI plant
     DATA_ONLY = "data_only"  # measured data alone: a describing-function argument, no theorem
     NONE = "none"
@@ -90,8 +92,8 @@ class GuaranteeModel(_Word):
 
 
 # the strongest guarantee first: by the model it covers, then by what proves it
-KIND_RANK = {GuaranteeKind.LOOP_CERTIFICATE: 0, GuaranteeKind.NI_THEOREM: 1, GuaranteeKind.DATA_ONLY: 2,
-             GuaranteeKind.NONE: 3}
+KIND_RANK = {GuaranteeKind.LOOP_CERTIFICATE: 0, GuaranteeKind.NI_THEOREM: 1,
+             GuaranteeKind.LOOP_CERTIFICATE_FIXED_OMEGA_H: 2, GuaranteeKind.DATA_ONLY: 3, GuaranteeKind.NONE: 4}
 MODEL_RANK = {GuaranteeModel.AS_GIVEN: 0, GuaranteeModel.FITTED_MODEL: 1, GuaranteeModel.NEARBY_NI_PLANT: 2,
               GuaranteeModel.MEASURED_DATA: 3, GuaranteeModel.NONE: 4}
 

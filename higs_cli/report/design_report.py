@@ -24,6 +24,7 @@ def _ms(v: float | None, settled: bool | None = True) -> str:
 
 
 GUARANTEE_KIND = {GuaranteeKind.LOOP_CERTIFICATE: "loop certificate", GuaranteeKind.NI_THEOREM: "NI theorem",
+                  GuaranteeKind.LOOP_CERTIFICATE_FIXED_OMEGA_H: "loop certificate at the delivered omega_h",
                   GuaranteeKind.DATA_ONLY: "data only", GuaranteeKind.NONE: "none"}
 GUARANTEE_MODEL = {GuaranteeModel.AS_GIVEN: "the model as given",
                    GuaranteeModel.NEARBY_NI_PLANT: "a nearby NI plant (within the printed precision)",
@@ -232,7 +233,8 @@ def narrative(plant: Any, result: Any, comparison: Any | None) -> list[tuple[str
         out.append(("Comparison", txt + "."))
     sg = getattr(result, "small_gain", ())
     carriers = [n for n in result.notes if n.startswith("band ") and "multiplier" in n]
-    if any(g["kind"] == GuaranteeKind.LOOP_CERTIFICATE for g in result.guarantees):
+    if any(g["kind"] in (GuaranteeKind.LOOP_CERTIFICATE, GuaranteeKind.LOOP_CERTIFICATE_FIXED_OMEGA_H)
+           for g in result.guarantees):
         # the loop certificate proves the hybrid loop; it replaces the per-band small-gain heuristic
         out.append(("Loop certificate", "the closed loop is certified (docs/loop_certificate.md); which multiplier "
                     "carries each frequency band: " + ("; ".join(carriers) if carriers else

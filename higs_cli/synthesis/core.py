@@ -375,7 +375,8 @@ def design_controller(plant: Plant, options: DesignOptions, *, certify_result: A
             if guarantee == Guarantee.NEARBY_PLANT:  # the model as printed is covered after all: not a warning
                 warnings = [w for w in warnings if not w.startswith(NEARBY_WARNING)]
                 notes.append(NEARBY_WARNING + "; the loop certificate covers the model as printed")
-        notes.append(f"loop certificate ({loop_check.engine} engine): the delivered K_h is certified for every omega_h")
+        notes.append(f"loop certificate ({loop_check.engine} engine): the delivered K_h is certified for "
+                     f"{loop_check.covers}" + (f"; {loop_check.reason}" if loop_check.fixed_omega_h else ""))
         notes += list(loop_check.bands)
     elif loop_check is not None:
         notes.append(f"loop certificate ({loop_check.engine} engine): the delivered K_h is not certified "

@@ -3,6 +3,9 @@
 The loop certificate (:func:`higs_cli.loop.certify_loop`) holds for every omega_h at once, for the
 plant model as given: the continuous HIGS loop, or the sampled loop (exact ZOH, the plant's sample
 rate, delay and output limit) when the plant has an implementation block with a sample rate.
+Where it does not cover the delivered gains, the continuous loop's fixed-omega_h certificate
+(:mod:`higs_cli.loop.fixed_omega`) is tried at the delivered omega_h (:func:`check_delivered`): it
+holds for that omega_h only, and says so (``LoopCheck.fixed_omega_h``).
 
 Certified synthesis (a plant that is not NI, so the certificate is its only guarantee): the
 certified gain range of the LMI's K_h direction bounds the K_h search *before* omega_h is tuned
@@ -20,7 +23,7 @@ import numpy as np
 from higs_cli.controller import Controller
 from higs_cli.errors import InputError, NegativeResult
 from higs_cli.plant import Implementation, Plant
-from higs_cli.verdicts import Guarantee
+from higs_cli.verdicts import Guarantee, LoopVerdict
 
 LOOP_GUARANTEES = {
     Guarantee.LOOP_CONTINUOUS: "asymptotic (exponential) stability for every omega_h guaranteed by the loop certificate "
@@ -30,6 +33,11 @@ LOOP_GUARANTEES = {
                      "(sampled loop: W(z) = z'Pz decreasing at every sample, sector and discrete dissipation "
                      "S-procedure) for the plant model as given, sampled loop (exact ZOH, its sample rate and "
                      "delay, integrate-then-project)",
+    Guarantee.LOOP_CONTINUOUS_FIXED_OMEGA_H: "asymptotic (exponential) stability at the delivered omega_h only, "
+                                             "guaranteed by the fixed-omega_h loop certificate (piecewise-quadratic V "
+                                             "per mode and sub-sector, S-procedure on the sector and the gain-mode "
+                                             "condition) for the plant model as given, continuous HIGS loop; the "
+                                             "omega_h-free certificate does not cover these gains",
 }
 
 
@@ -40,7 +48,10 @@ class LoopCheck:
     ``certified_gain_scale`` is the certified range of the LMI's K_h direction that bounded the K_h
     search (certified synthesis), as a multiple of the LMI optimum; None when the range was not computed.
     ``margin``: the continuous certificate's SPR margin, or for the sampled loop the decrease of its
-    W per sample (minus the largest eigenvalue of the decrease condition); None when not certified.
+    W per sample (minus the largest eigenvalue of the decrease condition); for the fixed-omega_h
+    certificate minus the largest decrease eigenvalue of its re-check in the plant's coordinates; None
+    when not certified. ``fixed_omega_h``: the certificate that holds is the fixed-omega_h one, at the
+    delivered omega_h only (the omega_h-free one does not cover the gains).
     """
 
     engine: str
@@ -49,15 +60,22 @@ class LoopCheck:
     reason: str
     certified_gain_scale: float | None = None
     bands: tuple[str, ...] = ()
+    fixed_omega_h: bool = False
 
     @property
     def key(self) -> str:
-        return Guarantee.of_loop(self.engine)
+        return Guarantee.LOOP_CONTINUOUS_FIXED_OMEGA_H if self.fixed_omega_h else Guarantee.of_loop(self.engine)
+
+    @property
+    def covers(self) -> str:
+        """What the certificate that holds covers, for notes."""
+        return "the delivered omega_h only (fixed-omega_h certificate)" if self.fixed_omega_h else "every omega_h"
 
     def to_dict(self) -> dict[str, Any]:
         return {"engine": self.engine, "certified": self.certified, "margin": self.margin,
                 "reason": self.reason, "certified_gain_scale_of_lmi_optimum": self.certified_gain_scale,
-                "bands": list(self.bands)}
+                "bands": list(self.bands),
+                "certificate": "fixed_omega_h" if self.fixed_omega_h else "omega_h_free"}
 
 
 def certificate_engine(plant: Plant, implementation: Implementation | None) -> str:
@@ -135,5 +153,29 @@ def check_delivered(plant: Plant, ctrl: Controller, engine: str, implementation:
                   for b in cert.bands)
     margin = cert.spr_margin if cert.spr_margin is not None else \
         (None if cert.decrease_max_eig is None else -float(cert.decrease_max_eig))
+    if not cert.certified and engine == "continuous":
+        fixed = _fixed_omega_check(plant, ctrl, engine, cert.reason, gain_scale)
+        if fixed is not None:
+            return fixed
     return LoopCheck(engine=engine, certified=bool(cert.certified), margin=margin if cert.certified else None,
                      reason=str(cert.reason), certified_gain_scale=gain_scale, bands=bands)
+
+
+def _fixed_omega_check(plant: Plant, ctrl: Controller, engine: str, free_reason: str,
+                       gain_scale: float | None) -> LoopCheck | None:
+    """The fixed-omega_h certificate of the delivered (K_h, omega_h), when it holds (else None).
+
+    Only the delivered omega_h is certified (no scales, no range): the claim is for that controller."""
+    from higs_cli.loop.fixed_omega import certify_fixed_omega
+    from higs_cli.loop.problem import loop_data
+
+    om = np.asarray(ctrl.omega_h, float)
+    if om.size != len(ctrl.k_h) or not np.all(om > 0):
+        return None
+    fx = certify_fixed_omega(loop_data(plant.ss, plant.source_file or plant.name), np.asarray(ctrl.k_h, float),
+                             om, om)
+    if not fx.verdict == LoopVerdict.CERTIFIED:
+        return None
+    return LoopCheck(engine=engine, certified=True, margin=-float(fx.plant_check.decrease_max_eig),
+                     reason=f"omega_h-free certificate: {free_reason}", certified_gain_scale=gain_scale,
+                     fixed_omega_h=True)

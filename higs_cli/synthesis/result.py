@@ -197,7 +197,8 @@ class DesignResult(Display):
         lc = self.loop_check
         if lc is not None and lc.certified:
             text = LOOP_TEXT[lc.key]
-            out.append({"kind": GuaranteeKind.LOOP_CERTIFICATE, "engine": lc.engine, "model": model, "margin": lc.margin,
+            kind = GuaranteeKind.LOOP_CERTIFICATE_FIXED_OMEGA_H if lc.fixed_omega_h else GuaranteeKind.LOOP_CERTIFICATE
+            out.append({"kind": kind, "engine": lc.engine, "model": model, "margin": lc.margin,
                         "text": FITTED_PREFIX + text if fitted else text})
         if base in (Guarantee.THEOREM, Guarantee.FITTED_MODEL):
             out.append({"kind": GuaranteeKind.NI_THEOREM, "engine": "continuous", "model": model, "margin": self.lmi.margin,

@@ -110,7 +110,9 @@ def test_spillover_wrong_sign_mode_band_is_reported():
 
     plant = load_plant(SPILLOVER_FILE)
     r = design(plant, replace(DesignOptions(), force=True))
-    assert r.guarantee == "none"
+    # the omega_h-free loop certificate refuses the forced gains; the fixed-omega_h one holds at the
+    # delivered omega_h (exact runs of this loop decay by 1e-33 over 16 s: issue 26 report)
+    assert r.guarantee == "loop_continuous_fixed_omega_h" and r.loop_check.fixed_omega_h
     w_mode = 2 * math.pi * 1500
     (b,) = [b for b in r.small_gain if b.lo_rad_s < w_mode < (b.hi_rad_s or math.inf)]
     assert b.at_rad_s == pytest.approx(w_mode, rel=0.01)

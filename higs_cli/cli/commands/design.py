@@ -248,6 +248,7 @@ def result_line(result, out) -> str:
     c = result.controller
     g = result.guarantees[0]
     what = {GuaranteeKind.LOOP_CERTIFICATE: f"loop certificate ({g['engine']})", GuaranteeKind.NI_THEOREM: "NI theorem",
+            GuaranteeKind.LOOP_CERTIFICATE_FIXED_OMEGA_H: f"loop certificate at the delivered omega_h ({g['engine']})",
             GuaranteeKind.DATA_ONLY: "data only, no stability guarantee", GuaranteeKind.NONE: "no stability guarantee"}[g["kind"]]
     model = {GuaranteeModel.AS_GIVEN: "for the model as given", GuaranteeModel.NEARBY_NI_PLANT: "for a nearby NI plant",
              GuaranteeModel.FITTED_MODEL: "for the fitted model", GuaranteeModel.MEASURED_DATA: "",
@@ -326,7 +327,8 @@ def _summary(result, comparison, out, report) -> None:
     c = result.controller
     con.print(f"[bold]{esc(result.plant)}[/]: {c.type}, certify verdict [bold]{result.certify_verdict}[/]")
     gs = result.guarantees
-    style = {GuaranteeKind.LOOP_CERTIFICATE: "green", GuaranteeKind.NI_THEOREM: "green", GuaranteeKind.DATA_ONLY: "bold red",
+    style = {GuaranteeKind.LOOP_CERTIFICATE: "green", GuaranteeKind.NI_THEOREM: "green",
+             GuaranteeKind.LOOP_CERTIFICATE_FIXED_OMEGA_H: "green", GuaranteeKind.DATA_ONLY: "bold red",
              GuaranteeKind.NONE: "bold red"}
     for n, g in enumerate(gs):
         color = "yellow" if g["model"] in (GuaranteeModel.NEARBY_NI_PLANT, GuaranteeModel.FITTED_MODEL) else style[g["kind"]]
