@@ -62,29 +62,35 @@ class Evaluator:
             self._hess = (H, Q, Q.T @ self.ss.B, self.ss.C @ Q, bool(np.array_equal(Q, np.eye(self.n))))
         return self._hess
 
-    def _solve(self, omega: np.ndarray, left: bool = False) -> np.ndarray:
+    def _solve(self, omega: np.ndarray, left: bool = False, R: np.ndarray | None = None) -> np.ndarray:
         """(jw I - H)^-1 Q^T B per frequency, or with ``left`` C Q (jw I - H)^-1: (nf, n, m) / (nf, p, n);
-        NaN at a frequency where jw I - H is exactly singular (on an imaginary-axis pole)."""
+        NaN at a frequency where jw I - H is exactly singular (on an imaginary-axis pole). ``R``, in the
+        Hessenberg coordinates, replaces Q^T B (C Q with ``left``), one right-hand side per frequency
+        ((nf, n, m) / (nf, p, n)): the residuals of an iterative refinement."""
         from higs_cli.ni.hessenberg import hessenberg_solve
 
         H, _, Bq, Cq, _ = self._factor()
+        if R is None:
+            R = Cq if left else Bq
+        R3 = np.swapaxes(R, -1, -2) if left else R  # the left solve is (sI - H^T) Z^T = R^T
         if self.n <= DENSE_MAX_STATES:
-            return self._solve_dense(H, omega, Cq.T if left else Bq, left)
+            return self._solve_dense(H, omega, R3, left)
         if not left:
-            return hessenberg_solve(H, 1j * omega, Bq)
-        # Z (sI - H) = Cq is (sI - H^T) Z^T = Cq^T: reversing the state order makes H^T upper Hessenberg
-        out = hessenberg_solve(np.ascontiguousarray(H[::-1, ::-1].T), 1j * omega, Cq.T[::-1])[:, ::-1]
+            return hessenberg_solve(H, 1j * omega, R3)
+        # reversing the state order makes H^T upper Hessenberg
+        out = hessenberg_solve(np.ascontiguousarray(H[::-1, ::-1].T), 1j * omega, R3[..., ::-1, :])[:, ::-1]
         return np.swapaxes(out, 1, 2)
 
     @staticmethod
     def _solve_dense(H: np.ndarray, omega: np.ndarray, R: np.ndarray, left: bool) -> np.ndarray:
-        """LAPACK LU solves with jwI - H (or its transpose), one frequency at a time."""
+        """LAPACK LU solves with jwI - H (or its transpose), one frequency at a time; ``R`` (n, q) for
+        every frequency or (nf, n, q), one per frequency."""
         n = H.shape[0]
-        out = np.full((omega.size,) + R.shape, np.nan, complex)
+        out = np.full((omega.size,) + R.shape[-2:], np.nan, complex)
         for k, w in enumerate(omega):
             M = 1j * w * np.eye(n) - H
             try:
-                out[k] = np.linalg.solve(M.T if left else M, R)
+                out[k] = np.linalg.solve(M.T if left else M, R if R.ndim == 2 else R[k])
             except np.linalg.LinAlgError:
                 pass
         return np.swapaxes(out, 1, 2) if left else out
@@ -174,6 +180,101 @@ class Evaluator:
             out[s0:s0 + nf] = np.where(np.all(np.isfinite(E), axis=(1, 2)), r, np.inf)
         return out
 
+    REFINE_STEPS = 2  # steps of iterative refinement of X and Z (each one solve and one residual)
+
+    def certified(self, omega: np.ndarray, bounds=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(eigenvalues of H(w) ascending (nf, p), a bound on their evaluation error (nf,), the data
+        radius (nf,)), all in the coordinates of this evaluator's realization (the data as given).
+
+        X = (jwI - A)^-1 B and Z = C (jwI - A)^-1 are solved in the Hessenberg coordinates, taken back
+        and refined against their residuals R = B - (jwI - A) X, Rz = C - Z (jwI - A), formed in the
+        given coordinates (fixed-precision iterative refinement: it makes the solve componentwise
+        backward stable where the Hessenberg/modal solve is only normwise so). The evaluation error
+        is then bounded a posteriori: C X - G = Z R exactly, and forming R in floating point errs
+        by at most gamma_k (|B| + w |X| + |A||X|), k the most nonzeros in a row of A plus 2; so
+        |dG| <= |Z| (|R| + gamma_k (|B| + w|X| + |A||X|)) + gamma_c |C||X| (c nonzeros per row of C),
+        |d lambda| <= 2 || |dG| ||_2, plus the Hermitian eigensolver's 10 p eps ||H||_2 when p > 1.
+        Unlike the floor kappa eps ||C|| ||X||, this is relative: a value of 1e-21 decides where the
+        data decide it (a heat chain's transfer between distant nodes falls as w^-67). The data
+        radius is :meth:`data_radius`'s expression from the refined X and Z."""
+        omega = np.atleast_1d(np.asarray(omega, float))
+        if omega.size > self.CHUNK:  # the (nf, n, m) work arrays a chunk at a time
+            parts = [self.certified(omega[s0:s0 + self.CHUNK], bounds) for s0 in range(0, omega.size, self.CHUNK)]
+            return tuple(np.concatenate([q[i] for q in parts]) for i in range(3))
+        ss, n = self.ss, self.n
+        A, B, C = ss.A, ss.B, ss.C
+        p = C.shape[0]
+        if n == 0:
+            lam, _ = self.lam(omega)
+            return lam, 4 * _EPS * np.abs(lam[:, 0]), self.data_radius(omega, bounds)
+        Q, q_eye = self._factor()[1], self._factor()[4]
+        aA, aB, aC = np.abs(A), np.abs(B), np.abs(C)
+        gam = lambda k: k * _EPS / (1 - k * _EPS)  # noqa: E731 - the standard gamma_k
+        g_a = gam(int(np.max(np.count_nonzero(A, axis=1), initial=0)) + 2)
+        g_c = gam(max(int(np.max(np.count_nonzero(C, axis=1), initial=0)), 1))
+        s = (1j * omega)[:, None, None]
+
+        def to_h(Y, left):  # given -> Hessenberg coordinates (Q^T Y, or Y Q for a left vector)
+            return Y if q_eye else (Y @ Q if left else Q.T @ Y)
+
+        def from_h(Y, left):
+            return Y if q_eye else (Y @ Q.T if left else Q @ Y)
+
+        nf, m = omega.size, B.shape[1]
+        if np.count_nonzero(A) <= 0.1 * n * n:  # a sparse A (a discretized PDE): O(nnz) products
+            from scipy.sparse import csr_matrix
+
+            As, aAs = csr_matrix(A), csr_matrix(aA)
+            ax = lambda M, Y: (M @ np.moveaxis(Y, 0, 1).reshape(n, -1)).reshape(n, nf, -1).swapaxes(0, 1)  # noqa: E731
+            za = lambda Y: (As.T @ np.moveaxis(Y, 2, 0).reshape(n, -1)).reshape(n, nf, p).transpose(1, 2, 0)  # noqa: E731
+        else:
+            As = aAs = None
+            ax = lambda M, Y: M @ Y  # noqa: E731
+            za = lambda Y: Y @ A  # noqa: E731
+        AX = lambda Y: ax(As if As is not None else A, Y)  # noqa: E731
+        X = from_h(self._solve(omega), False)
+        Z = from_h(self._solve(omega, left=True), True)
+        for _ in range(self.REFINE_STEPS):
+            R = B[None] - (s * X - AX(X))
+            Rz = C[None] - (s * Z - za(Z))
+            X = X + from_h(self._solve(omega, R=to_h(R, False)), False)
+            Z = Z + from_h(self._solve(omega, left=True, R=to_h(Rz, True)), True)
+        R = B[None] - (s * X - AX(X))
+        aX, aZ = np.abs(X), np.abs(Z)
+        aAX = ax(aAs if aAs is not None else aA, aX)
+        Rb = np.abs(R) + g_a * (aB[None] + np.abs(omega)[:, None, None] * aX + aAX)
+        EG = aZ @ Rb + g_c * (aC[None] @ aX)
+        G = C[None] @ X + self.Dk[None]
+        Hs = 1j * (G - np.conj(np.swapaxes(G, 1, 2)))
+        Hs = 0.5 * (Hs + np.conj(np.swapaxes(Hs, 1, 2)))
+        bad = ~(np.all(np.isfinite(Hs), axis=(1, 2)) & np.all(np.isfinite(EG), axis=(1, 2)))
+        Hs[bad] = 0.0
+        EG[bad] = 0.0
+        lam = np.linalg.eigvalsh(Hs)
+        nH = np.max(np.abs(lam), axis=1)
+        err = 2.0 * np.linalg.norm(EG, 2, axis=(1, 2)) + (10 * p * _EPS * nH if p > 1 else 4 * _EPS * nH)
+        lam[bad] = np.nan
+        err[bad] = np.inf
+        rd = self._radius_from(aX, aZ, bounds)
+        rd[bad] = np.inf
+        return lam, err, rd
+
+    def _radius_from(self, aX: np.ndarray, aZ: np.ndarray, bounds=None) -> np.ndarray:
+        """:meth:`data_radius` from given |X| (nf, n, m) and |Z| (nf, p, n) in the given coordinates."""
+        ss = self.ss
+        if bounds is None:
+            eA, eB, eC, eD0 = (_EPS * np.abs(M) for M in (ss.A, ss.B, ss.C, ss.D))
+        else:
+            eA, eB, eC, eD0 = (np.asarray(M, float) for M in bounds)
+        eD = (eD0 + eD0.T) * (1 - np.eye(eD0.shape[0])) if eD0.size else 0.0
+        E = eC[None] @ aX + (aZ @ eA) @ aX + aZ @ eB[None] + eD
+        return 2.0 * np.linalg.norm(np.where(np.isfinite(E), E, 0.0), 2, axis=(1, 2))
+
+    def lam_min_certified(self, w: float) -> tuple[float, float, float]:
+        """(lambda_min, its evaluation error bound, the data radius) at one frequency (:meth:`certified`)."""
+        lam, err, rd = self.certified(np.array([w]))
+        return float(lam[0, 0]), float(err[0]), float(rd[0])
+
     def _direct(self, omega: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(|X|, |Z|) by LU solves with jwI - A in the given coordinates (NaN where singular)."""
         A, B, C = self.ss.A, self.ss.B, self.ss.C
@@ -247,6 +348,8 @@ class BandScan:
     markov_eval: np.ndarray | None = None
 
 
+CERT_PER_DECADE = 40  # grid density where only the certified evaluation decides (see scan_bands)
+CERT_MAX_POINTS = 4000  # at most this many such extra points per plant
 MP_MAX_STATES = 60  # 40-digit re-evaluation cost grows as n^3
 MP_MAX_POINTS = 8
 
@@ -430,6 +533,30 @@ def _edge_decided(ev: Evaluator, w: float, inside: float, markov=None) -> bool:
     return bool(np.all(big) and f[0] * f[1] < 0)
 
 
+class _CertifiedView:
+    """lambda_min from :meth:`Evaluator.certified` of the given data, for the root finder and the
+    worst-point search where the modal evaluation cannot decide (its error is normwise)."""
+
+    alt = None
+
+    def __init__(self, ev: Evaluator):
+        self.ev = ev
+
+    def lam_min(self, w: float) -> float:
+        return self.ev.lam_min_certified(w)[0]
+
+
+def _edge_decided_certified(evd: Evaluator, w: float, inside: float, markov=None) -> bool:
+    """:func:`_edge_decided` with the certified evaluation: the sign 1e-7 relative on both sides of w
+    is beyond the evaluation's error bound plus the data radius (plus the Markov radius)."""
+    d = min(EDGE_RTOL, 0.1 * abs(inside - w) / w)
+    pts = np.array([w * (1 - d), w * (1 + d)])
+    lam, err, rd = evd.certified(pts)
+    f = lam[:, 0]
+    big = np.abs(f) > err + rd + markov_radius(pts, markov)
+    return bool(np.all(big) and f[0] * f[1] < 0)
+
+
 def _refine_worst(ev: Evaluator, a: float, b: float, w: float) -> tuple[float, float]:
     from scipy.optimize import minimize_scalar
 
@@ -441,6 +568,20 @@ def _refine_worst(ev: Evaluator, a: float, b: float, w: float) -> tuple[float, f
     fr = ev.lam_min(wr)
     f0 = ev.lam_min(w)
     return (wr, fr) if fr < f0 else (w, f0)
+
+
+def _edge(ev: Evaluator, view: _CertifiedView, cert: np.ndarray, om: np.ndarray, q: int, inside: float,
+          markov) -> float | None:
+    """The sign change between om[q] and om[q + 1], refined, or None when the data do not decide it.
+
+    Refined with the evaluation that decided the two points: the modal one (as before), or the
+    certified one in the given coordinates where either point needed it (the modal error is normwise
+    and hides values far below eps ||G||)."""
+    if cert[q] or cert[q + 1]:
+        w = _refine_root(view, om[q], om[q + 1])
+        return float(w) if _edge_decided_certified(view.ev, w, inside, markov) else None
+    w = _refine_root(ev, om[q], om[q + 1])
+    return float(w) if _edge_decided(ev, w, inside, markov) else None
 
 
 def scan_bands(ss: StateSpace, poles: np.ndarray, candidates: np.ndarray, *, per_decade: int = 4,
@@ -494,6 +635,45 @@ def scan_bands(ss: StateSpace, poles: np.ndarray, candidates: np.ndarray, *, per
     mk = markov_radius(om, markov)
     rd = rd + mk
     total = tol + rd
+    # where the modal (normwise accurate) value decides nothing, the certified evaluation in the given
+    # coordinates (componentwise, with an a posteriori error bound) may: a point it decides takes its
+    # value and radii. Not where every pole is lossless (j(G - G*) vanishes identically there).
+    cert = np.zeros(om.size, bool)
+    und = np.abs(fmin) <= total
+    if np.any(und) and np.any(np.abs(poles.real) > 0):
+        lc, ec, rc = evd.certified(om[und])
+        rc = rc + mk[und]
+        dec = np.isfinite(lc[:, 0]) & (np.abs(lc[:, 0]) > ec + rc)
+        idx = np.where(und)[0][dec]
+        fmin[idx], lamv[idx], tol[idx], rd[idx] = lc[dec, 0], lc[dec], ec[dec], rc[dec]
+        cert[idx] = True
+        # where the modal evaluation decides nothing, the pencil candidates (formed at the same
+        # normwise round-off) cannot be trusted to mark every sign change either: there the grid is
+        # made dense on its own, CERT_PER_DECADE points per decade, all evaluated the certified way
+        extra = []
+        for i, j in true_runs(und):
+            a, b = om[max(i - 1, 0)], om[min(j + 1, om.size - 1)]
+            if b > a:
+                extra.append(np.logspace(np.log10(a), np.log10(b), int(CERT_PER_DECADE * np.log10(b / a)) + 2)[1:-1])
+        wx = np.concatenate(extra) if extra else np.empty(0)
+        for w in undamped:
+            wx = wx[np.abs(wx - w) > 1e-7 * w]
+        wx = np.setdiff1d(wx[:CERT_MAX_POINTS], om)
+        if wx.size:
+            lx, ex, rx = evd.certified(wx)
+            rx = rx + markov_radius(wx, markov)
+            fin = np.isfinite(lx[:, 0])
+            wx, lx, ex, rx = wx[fin], lx[fin], ex[fin], rx[fin]
+            order = np.argsort(np.concatenate([om, wx]), kind="stable")
+            om = np.concatenate([om, wx])[order]
+            fmin = np.concatenate([fmin, lx[:, 0]])[order]
+            lamv = np.concatenate([lamv, lx])[order]
+            tol = np.concatenate([tol, ex])[order]
+            rd = np.concatenate([rd, rx])[order]
+            mk = np.concatenate([mk, markov_radius(wx, markov)])[order]
+            cert = np.concatenate([cert, np.ones(wx.size, bool)])[order]
+        total = tol + rd
+    view = _CertifiedView(evd)
     neg = fmin < -total
     near_origin = np.abs(poles) <= 1e-12 * max(np.max(np.abs(poles), initial=0.0), 1e-300)
     if not undamped and not np.any(near_origin):
@@ -526,31 +706,38 @@ def scan_bands(ss: StateSpace, poles: np.ndarray, candidates: np.ndarray, *, per
             lo = 0.0  # down to DC: decided by the w -> 0 terms (or the grid's first point)
             lo_lim = i > 0 and not dc_negative
         else:
-            lo = _refine_root(ev, om[i - 1], om[i])
-            if _edge_decided(ev, lo, inside, markov):
+            lo = _edge(ev, view, cert, om, i - 1, inside, markov)
+            if lo is not None:
                 crossings.append(lo)
             else:
-                lo, lo_lim = None, True
+                lo_lim = True
         if j == K - 1 or (tail_negative and not np.any(posc[j + 1:])):
             hi = None  # to infinity: decided by the w -> inf (Markov) terms
         else:
-            hi = _refine_root(ev, om[j], om[j + 1])
-            if _edge_decided(ev, hi, inside, markov):
+            hi = _edge(ev, view, cert, om, j, inside, markov)
+            if hi is not None:
                 crossings.append(hi)
             else:
-                hi, hi_lim = None, True
+                hi_lim = True
         ip = next((q for q in range(i - 1, -1, -1) if posc[q]), None)
         jp = next((q for q in range(j + 1, K) if posc[q]), None)
         a = om[max(k - 1, 0)]
         b = om[min(k + 1, K - 1)]
-        w_at, worst = _refine_worst(ev, a, b, om[k]) if 0 < k < K - 1 else (om[k], fmin[k])
+        w_at, worst = _refine_worst(view if cert[k] else ev, a, b, om[k]) if 0 < k < K - 1 else (om[k], fmin[k])
         if witness:
             why = _no_witness(alt if alt is not None else ss, om[i:j + 1], fmin[i:j + 1], tol[i:j + 1],
                               rd[i:j + 1], mk[i:j + 1], w_at, worst, markov, len(bands))
             if why:
                 undecided.append(why)
                 continue
+        notes = []
+        for lim, q, qp, name in ((lo_lim, i - 1, ip, "lower"), (hi_lim, j + 1, jp, "upper")):
+            if lim and 0 <= q < K:  # the undecided stretch next to the band: not part of it
+                far = f"{om[qp]:.6g} rad/s" if qp is not None else "the end of the test grid (no decided point)"
+                notes.append(f"{name} edge undecided between {om[j if name == 'upper' else i]:.6g} rad/s and {far}: "
+                             f"lambda_min = {fmin[q]:.3g} at {om[q]:.6g} rad/s is within its radius {total[q]:.2g}")
         bands.append(ViolationBand(lo, None if hi is None else float(hi), float(worst), float(w_at), "",
+                                   roundoff_note="; ".join(notes),
                                    edge_limited_by_roundoff=lo_lim or hi_lim,
                                    lo_bound_rad_s=float(om[ip]) if lo_lim and ip is not None else None,
                                    hi_bound_rad_s=float(om[jp]) if hi_lim and jp is not None else None))

@@ -25,12 +25,13 @@ def _kernel():
 
         @njit(cache=True, nogil=True, fastmath=False)
         def solve_many(H, ends_h, s, R, out):  # pragma: no cover - compiled
-            n, q = R.shape
+            nr, n, q = R.shape  # one right-hand side for every shift (nr = 1) or one per shift
             W = np.empty((n, n), np.complex128)
             Y = np.empty((n, q), np.complex128)
             ends = np.empty(n, np.int64)
             acc = np.empty(q, np.complex128)
             for k in range(s.size):
+                kr = k if nr > 1 else 0
                 # row i of s I - H is nonzero in columns i - 1 .. ends[i] only
                 for i in range(n):
                     for c in range(max(i - 1, 0), ends_h[i] + 1):
@@ -38,7 +39,7 @@ def _kernel():
                     W[i, i] += s[k]
                     ends[i] = ends_h[i]
                     for c in range(q):
-                        Y[i, c] = R[i, c]
+                        Y[i, c] = R[kr, i, c]
                 for j in range(n - 1):
                     if W[j + 1, j] == 0:
                         continue  # nothing to eliminate (a dense LU multiplies by l = 0 here)
@@ -89,20 +90,22 @@ def _kernel():
 
 
 def hessenberg_solve(H: np.ndarray, s: np.ndarray, R: np.ndarray) -> np.ndarray:
-    """X_k = (s_k I - H)^-1 R for every shift s_k (H real upper Hessenberg): (nf, n, q), NaN where
-    s_k I - H is exactly singular."""
+    """X_k = (s_k I - H)^-1 R_k for every shift s_k (H real upper Hessenberg): (nf, n, q), NaN where
+    s_k I - H is exactly singular. ``R`` is (n, q), the same for every shift, or (nf, n, q), one per
+    shift (the residuals of an iterative refinement)."""
     H = np.ascontiguousarray(H, float)
     s = np.ascontiguousarray(np.atleast_1d(s), complex)
-    R = np.ascontiguousarray(R, complex)
-    out = np.empty((s.size,) + R.shape, complex)
-    if R.shape[0] == 0 or s.size == 0:
+    R = np.asarray(R, complex)
+    R3 = np.ascontiguousarray(R[None] if R.ndim == 2 else R)
+    out = np.empty((s.size,) + R3.shape[1:], complex)
+    if R3.shape[1] == 0 or s.size == 0:
         return out
     try:
         kern = _kernel()
     except ImportError:  # pragma: no cover - numba is a dependency; dense LU gives the same numbers
         for k, sk in enumerate(s):
             try:
-                out[k] = np.linalg.solve(sk * np.eye(H.shape[0]) - H, R)
+                out[k] = np.linalg.solve(sk * np.eye(H.shape[0]) - H, R3[k if R3.shape[0] > 1 else 0])
             except np.linalg.LinAlgError:
                 out[k] = np.nan
         return out
@@ -110,5 +113,5 @@ def hessenberg_solve(H: np.ndarray, s: np.ndarray, R: np.ndarray) -> np.ndarray:
     nz = H != 0
     # last structurally nonzero column per row (at least the diagonal): a block-diagonal H costs O(n)
     ends = np.maximum(np.arange(n), np.where(nz.any(axis=1), n - 1 - np.argmax(nz[:, ::-1], axis=1), 0))
-    kern(H, ends.astype(np.int64), s, R, out)
+    kern(H, ends.astype(np.int64), s, R3, out)
     return out

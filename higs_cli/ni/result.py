@@ -45,6 +45,8 @@ class ViolationBand:
     edge_limited_by_roundoff: bool = False
     lo_bound_rad_s: float | None = None
     hi_bound_rad_s: float | None = None
+    # why an edge is undecided: the stretch next to the band where |lambda_min| is within its radius
+    roundoff_note: str = ""
 
     @property
     def lo_outer(self) -> float:
@@ -67,13 +69,17 @@ class ViolationBand:
         bound = self.lo_bound_rad_s if which == "lo" else self.hi_bound_rad_s
         if self.edge_limited_by_roundoff and (bound is not None or which == "lo"):
             return f"round-off ({'>' if which == 'lo' else '<'} {bound or 0.0:.4g})"
+        if which == "hi" and self.edge_limited_by_roundoff and "upper edge" in self.roundoff_note:
+            # undecided above the band with no decided point later: not a band to infinity
+            return "round-off (no decided point above)"
         return "inf" if which == "hi" else "0"
 
     def to_dict(self) -> dict[str, Any]:
         return {"lo_rad_s": self.lo_rad_s, "hi_rad_s": self.hi_rad_s, "worst": self.worst,
                 "at_rad_s": self.at_rad_s, "cause": self.cause, "source": self.source,
                 "edge_limited_by_roundoff": self.edge_limited_by_roundoff,
-                "lo_bound_rad_s": self.lo_bound_rad_s, "hi_bound_rad_s": self.hi_bound_rad_s}
+                "lo_bound_rad_s": self.lo_bound_rad_s, "hi_bound_rad_s": self.hi_bound_rad_s,
+                "roundoff_note": self.roundoff_note}
 
 
 @dataclass(frozen=True)

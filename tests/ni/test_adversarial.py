@@ -96,10 +96,11 @@ def test_six_decades_zeta_1e5_is_ni_not_unstable():
         assert np.all(np.linalg.eigvalsh(0.5 * (H + np.conj(np.swapaxes(H, 1, 2))))[:, 0] > -1e-30)
 
 
-@pytest.mark.xfail(strict=True, reason="limitation: above the top mode of a zeta = 1e-5 plant spanning 6 decades, "
-                   "lambda_min ~ 2 zeta w_max / w^3 falls to the round-off floor of G(jw), so strictness "
-                   "cannot be confirmed there; the verdict is the conservative 'ni'")
 def test_six_decades_zeta_1e5_strictly():
+    """Every mode damped with a positive residue (collocated modal form): strictly NI in closed form.
+    Above the top mode lambda_min ~ 2 zeta w_max / w^3 falls far below the normwise round-off floor
+    of G(jw); the componentwise, a posteriori bounded evaluation in the given coordinates decides it
+    (this used to be a known limitation, verdict 'ni')."""
     ss = modal_plant(np.logspace(0, 6, 7), np.full(7, 1e-5), np.ones((1, 7)))
     assert certify(P(ss)).verdict == "strictly_ni"
 
