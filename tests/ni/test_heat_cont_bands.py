@@ -9,7 +9,7 @@ and negative (eigenvalues of the symmetric tridiagonal blocks), so arg G(jw) fal
 eps ||C|| ||X|| (a normwise round-off floor hides every band above ~80 rad/s).
 
 The oracle grid has a ratio of 1.0116 between neighbours; the closest two sign changes the oracle
-finds are a ratio 1.13 apart, so no pair of sign changes falls between two grid points. Each sign
+finds are a ratio 1.14 apart, so no pair of sign changes falls between two grid points. Each sign
 change is refined in mpmath (the Illinois method on the grid's bracket, to 1e-14 relative). An edge counts as
 well-conditioned when rounding every entry of A, B, C to eps of its magnitude can move it by at
 most 1e-11 relative: the first-order radius of lambda_min there (2 eps (|C||X| + |Z||A||X| + |Z||B|),
@@ -34,7 +34,7 @@ _CANDIDATES = [Path(os.environ["HIGS_REAL_MODELS"])] if os.environ.get("HIGS_REA
     Path("/work/shared/real_models")]
 REAL_MODELS = next((p for p in _CANDIDATES if (p / "heat_cont.yaml").is_file()), None)
 
-pytestmark = pytest.mark.skipif(REAL_MODELS is None, reason="../shared/real_models (heat_cont) not present")
+needs_models = pytest.mark.skipif(REAL_MODELS is None, reason="../shared/real_models (heat_cont) not present")
 
 DPS = 40
 EPS = np.finfo(float).eps
@@ -159,6 +159,7 @@ def oracle_bands(plant):
     return out, o
 
 
+@needs_models
 def test_heat_cont_every_band_with_its_own_edges(plant, oracle_bands):
     from higs_cli.ni.core import certify
 
@@ -184,4 +185,61 @@ def test_heat_cont_every_band_with_its_own_edges(plant, oracle_bands):
         v = float(o.lam(b.at_rad_s))
         assert v < 0 and abs(b.worst - v) <= 1e-6 * abs(v), (b.worst, v)
         assert b.lo_outer <= b.at_rad_s <= (b.hi_outer if b.hi_outer is not None else np.inf)
-    assert well == 33  # every finite edge of this plant is well-conditioned (measured: cond <= 2e-13)
+    assert not any(b.lo_outer <= 120.0 <= (b.hi_outer or np.inf) for b in got)  # NI holds at 120 rad/s
+    assert well == 33  # every finite edge of this plant is well-conditioned (measured: cond <= 7.5e-13)
+
+
+def _mp_lam(A, B, C, w, dps=40):
+    """lambda_min(j(G - G^*)) at w from an mpmath LU solve with the matrices as given."""
+    import mpmath as mp
+
+    with mp.workdps(dps):
+        M = mp.mpc(0, w) * mp.eye(A.shape[0]) - mp.matrix(A.tolist())
+        G = mp.matrix(C.tolist()) * (mp.inverse(M) * mp.matrix(B.tolist()))
+        H = mp.matrix(G.rows, G.rows)
+        for a in range(G.rows):
+            for b in range(G.rows):
+                H[a, b] = mp.mpc(0, 1) * (G[a, b] - mp.conj(G[b, a]))
+        ev = mp.eighe(H, eigvals_only=True)
+        return float(min(ev[i] for i in range(G.rows)))
+
+
+@pytest.mark.parametrize("n", [24, 70])  # LAPACK LU per frequency (<= 60 states); the Hessenberg elimination
+def test_certified_bound_covers_the_error_of_a_dense_plant(n):
+    """The a posteriori bound of the certified evaluation covers its actual error (40-digit oracle) on a
+    dense, stable, non-normal 2x2 plant, from below the poles to far above them."""
+    from higs_cli.ni.bands import Evaluator
+    from higs_cli.plant import StateSpace
+
+    rng = np.random.default_rng(5)
+    A = rng.normal(size=(n, n)) - (np.sqrt(n) + 1.0) * np.eye(n)
+    B, C = rng.normal(size=(n, 2)), rng.normal(size=(2, n))
+    ev = Evaluator(StateSpace(A, B, C, np.zeros((2, 2))), np.linalg.eigvals(A))
+    w = np.array([0.05, 7.0, 3e3])
+    lam, err, _ = ev.certified(w)
+    for k in range(w.size):
+        exact = _mp_lam(A, B, C, w[k])
+        assert abs(lam[k, 0] - exact) <= err[k], (w[k], lam[k, 0], exact, err[k])
+        assert err[k] <= 1e-6 * max(abs(exact), 1e-300) or err[k] < 1e-12  # and it is not vacuous
+
+
+def test_certified_evaluation_is_relative_on_a_chain():
+    """A 30-node non-collocated diffusion chain (in at node 3, out at node 27): lambda_min at 1e4 rad/s
+    is ~1e-59, some 1e-43 of the normwise floor 100 n eps ||C|| ||X||; the certified value matches 40 digits to 1e-10 relative
+    and decides its sign, where the normwise floor cannot."""
+    from higs_cli.ni.bands import Evaluator
+    from higs_cli.plant import StateSpace
+
+    n = 30
+    A = -2.0 * np.eye(n) + np.eye(n, k=1) + np.eye(n, k=-1)
+    A *= 50.0
+    B = np.zeros((n, 1))
+    C = np.zeros((1, n))
+    B[3, 0], C[0, 27] = 1.0, 1.0
+    ev = Evaluator(StateSpace(A, B, C, np.zeros((1, 1))), np.linalg.eigvals(A))
+    for w in (10.0, 3e2, 1e4):
+        lam, err, rd = ev.certified(np.array([w]))
+        _, floor = ev.lam(np.array([w]))
+        exact = _mp_lam(A, B, C, w)
+        assert abs(lam[0, 0] - exact) <= 1e-10 * abs(exact) and err[0] + rd[0] < abs(exact)
+    assert abs(exact) < 1e-40 * floor[0]

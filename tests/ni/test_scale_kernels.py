@@ -154,6 +154,21 @@ def test_hessenberg_solve_against_lu(kind):
         assert np.linalg.norm(X[k] - Xr) <= 1e-10 * np.linalg.norm(Xr)
 
 
+def test_hessenberg_solve_one_right_hand_side_per_shift():
+    """The refinement's form: R_k differs per shift; each solve matches LAPACK's LU."""
+    from scipy.linalg import hessenberg
+
+    rng = np.random.default_rng(4)
+    n, m, nf = 70, 2, 9
+    H = hessenberg(rng.normal(size=(n, n)))
+    R = rng.normal(size=(nf, n, m)) + 1j * rng.normal(size=(nf, n, m))
+    s = 1j * np.linspace(-4, 4, nf)
+    X = hessenberg_solve(H, s, R)
+    for k in range(nf):
+        Xr = np.linalg.solve(s[k] * np.eye(n) - H, R[k])
+        assert np.linalg.norm(X[k] - Xr) <= 1e-10 * np.linalg.norm(Xr)
+
+
 @pytest.mark.parametrize("mix", [False, True])
 @pytest.mark.parametrize("modes", [10, 40])
 def test_evaluator_against_dense_solves(mix, modes):

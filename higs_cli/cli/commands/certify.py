@@ -50,12 +50,13 @@ def _band_hz(b) -> str:
     """The band in Hz (measured data are usually given in Hz), 7 digits like the rad/s edges."""
     import math
 
-    def hz(v, end):
-        if v is None:
-            return end
+    def hz(v, which):
+        if v is None:  # 0, inf or round-off, as the rad/s columns say (an undecided edge is not inf)
+            t = b.edge_text(which)
+            return "round-off" if t.startswith("round-off") else t
         return f"{v / (2 * math.pi):.7g}"
 
-    return f"{hz(b.lo_rad_s, '0' if not b.edge_limited_by_roundoff else 'round-off')} - {hz(b.hi_rad_s, 'inf')}"
+    return f"{hz(b.lo_rad_s, 'lo')} - {hz(b.hi_rad_s, 'hi')}"
 
 
 def register(app: typer.Typer) -> None:
