@@ -137,15 +137,9 @@ class Evaluator:
         or ``bounds`` = (dA, dB, dC, dD) given absolutely (a precision box)."""
         omega = np.atleast_1d(np.asarray(omega, float))
         ss, n = self.ss, self.n
-        if bounds is None:
-            aA, aB, aC, aD0 = (_EPS * np.abs(M) for M in (ss.A, ss.B, ss.C, ss.D))
-        else:
-            aA, aB, aC, aD0 = (np.asarray(M, float) for M in bounds)
-        # only the skew part of dD enters H: the diagonal of D cannot move it
-        aD = (aD0 + aD0.T) * (1 - np.eye(aD0.shape[0])) if aD0.size else 0.0
         out = np.empty(omega.size)
         if n == 0:
-            out[:] = 2.0 * np.linalg.norm(aD, 2) if np.ndim(aD) == 2 else 0.0
+            out[:] = self._radius_from(np.zeros((1, 0, ss.n_inputs)), np.zeros((1, ss.n_outputs, 0)), bounds)[0]
             return out
         if n <= DENSE_MAX_STATES:  # one frequency at a time, exactly as it always was
             H, Q, Bq, Cq, _ = self._factor()
@@ -157,9 +151,7 @@ class Evaluator:
                 except np.linalg.LinAlgError:
                     out[k] = np.inf
                     continue
-                aX, aZ = np.abs(Q @ Xq), np.abs(Zq @ Q.T)
-                E = aC @ aX + aZ @ aA @ aX + aZ @ aB
-                out[k] = 2.0 * np.linalg.norm(E + aD, 2)
+                out[k] = self._radius_from(np.abs(Q @ Xq)[None], np.abs(Zq @ Q.T)[None], bounds)[0]
             return out
         m, p = ss.B.shape[1], ss.C.shape[0]
         for s0 in range(0, omega.size, self.CHUNK):
@@ -175,9 +167,7 @@ class Evaluator:
                 else:  # back to the given coordinates in one product each: X = Q Xq, Z = Zq Q^T
                     aX = np.abs(Q @ Xq.transpose(1, 0, 2).reshape(n, nf * m)).reshape(n, nf, m).transpose(1, 0, 2)
                     aZ = np.abs(Zq.reshape(nf * p, n) @ Q.T).reshape(nf, p, n)
-            E = aC[None] @ aX + (aZ.reshape(nf * p, n) @ aA).reshape(nf, p, n) @ aX + aZ @ aB[None] + aD
-            r = 2.0 * np.linalg.norm(np.where(np.isfinite(E), E, 0.0), 2, axis=(1, 2))
-            out[s0:s0 + nf] = np.where(np.all(np.isfinite(E), axis=(1, 2)), r, np.inf)
+            out[s0:s0 + nf] = self._radius_from(aX, aZ, bounds)
         return out
 
     REFINE_STEPS = 2  # steps of iterative refinement of X and Z (each one solve and one residual)
@@ -260,15 +250,20 @@ class Evaluator:
         return lam, err, rd
 
     def _radius_from(self, aX: np.ndarray, aZ: np.ndarray, bounds=None) -> np.ndarray:
-        """:meth:`data_radius` from given |X| (nf, n, m) and |Z| (nf, p, n) in the given coordinates."""
+        """:meth:`data_radius` from |X| (nf, n, m) and |Z| (nf, p, n) in the given coordinates: the one
+        definition, 2 || |dC||X| + |Z||dA||X| + |Z||dB| + skew |dD| ||_2 (inf where not finite)."""
         ss = self.ss
         if bounds is None:
             eA, eB, eC, eD0 = (_EPS * np.abs(M) for M in (ss.A, ss.B, ss.C, ss.D))
         else:
             eA, eB, eC, eD0 = (np.asarray(M, float) for M in bounds)
+        # only the skew part of dD enters H: the diagonal of D cannot move it
         eD = (eD0 + eD0.T) * (1 - np.eye(eD0.shape[0])) if eD0.size else 0.0
-        E = eC[None] @ aX + (aZ @ eA) @ aX + aZ @ eB[None] + eD
-        return 2.0 * np.linalg.norm(np.where(np.isfinite(E), E, 0.0), 2, axis=(1, 2))
+        nf, p, n = aZ.shape
+        E = eC[None] @ aX + (aZ.reshape(nf * p, n) @ eA).reshape(nf, p, n) @ aX + aZ @ eB[None] + eD
+        fin = np.all(np.isfinite(E), axis=(1, 2))
+        r = 2.0 * np.linalg.norm(np.where(np.isfinite(E), E, 0.0), 2, axis=(1, 2))
+        return np.where(fin, r, np.inf)
 
     def lam_min_certified(self, w: float) -> tuple[float, float, float]:
         """(lambda_min, its evaluation error bound, the data radius) at one frequency (:meth:`certified`)."""
