@@ -67,8 +67,11 @@ def _cause(b: ViolationBand, st: Structure, modes, ss: StateSpace) -> str:
         elif st.Q_eig.size and any("indefinite CB" in c for c in st.failed_causes):
             parts.append(f"indefinite CB + B^T C^T (eigenvalues {', '.join(f'{q:.4g}' for q in st.Q_eig)}): "
                          "the 1/w term at high frequency")
-        else:
+        elif any("Markov" in c or "CAB" in c for c in st.failed_causes):
             parts.append("higher Markov terms at infinity (CAB skew or CA^2B) on the null space of CB + B^T C^T")
+        else:  # CB, CAB, CA^2B decide nothing (e.g. all exactly 0): the test grid's top decided it
+            parts.append("j(G - G*) < 0 up to the top of the test grid (1e3 x the largest pole): a Markov term "
+                         "beyond CA^2B (or one within its radius) leads at infinity")
     hi = b.hi_outer if b.hi_outer is not None else np.inf
     near = [m for m in modes if b.lo_outer / 1.5 <= m[0] <= hi * 1.5]
     for w, sgn, ph in near:
