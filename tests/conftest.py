@@ -39,6 +39,9 @@ from higs_cli.data import configs_dir, plants_dir  # noqa: E402
 PLANTS = plants_dir()    # bundled data, read from the installed package
 CONFIGS = configs_dir()
 MEMS_FILE = PLANTS / "mems_2dof.yaml"
+# the published benchmark models beside the project (../shared/real_models; read there, never copied
+# into it), or where HIGS_REAL_MODELS says; the tests that read them skip where the folder is absent
+REAL_MODELS = Path(os.environ.get("HIGS_REAL_MODELS") or ROOT.parent / "shared" / "real_models")
 PAPER_CTRL_FILE = CONFIGS / "mems_2dof_paper.yaml"
 
 

@@ -210,7 +210,7 @@ class Evaluator:
         def from_h(Y, left):
             return Y if q_eye else (Y @ Q.T if left else Q @ Y)
 
-        nf, m = omega.size, B.shape[1]
+        nf = omega.size
         if np.count_nonzero(A) <= 0.1 * n * n:  # a sparse A (a discretized PDE): O(nnz) products
             from scipy.sparse import csr_matrix
 

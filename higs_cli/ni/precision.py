@@ -157,7 +157,7 @@ def _search_with_A(ss: StateSpace, co: Coordinates, precision: Precision, Y0: np
     dA, dB, dC = precision.dA, precision.dB, precision.dC
     n, m = B.shape
     p = C.shape[0]
-    T, Ti = co.T, co.Tinv
+    Ti = co.Tinv
     sc = np.diag(1.0 / np.sqrt(co.magnitudes))  # the Lyapunov matrix in mode-scaled coordinates
     fa, fb, fc = dA > 0, dB > 0, dC > 0
     unit = lambda d, f: np.where(f, d, 1.0)  # noqa: E731 - precision units, 1 where no box

@@ -17,10 +17,7 @@ import pytest
 from higs_cli.data import configs_dir, plants_dir
 
 CTRL = configs_dir() / "mems_2dof_paper.yaml"
-# the published benchmark models next to the project (../shared/real_models; read there, never copied)
-_ROOT = Path(__file__).resolve().parents[2]
-REAL_MODELS = next((p for p in (_ROOT.parent / "shared" / "real_models", _ROOT.parents[1] / "shared" / "real_models")
-                    if p.is_dir()), _ROOT.parent / "shared" / "real_models")
+from tests.conftest import REAL_MODELS  # noqa: E402
 
 
 def higs(*args, cwd, timeout=600):

@@ -22,17 +22,12 @@ is not copied into the project. Skipped where the models are absent.
 
 from __future__ import annotations
 
-import os
-from pathlib import Path
-
 import numpy as np
 import pytest
 
-_ROOT = Path(__file__).resolve().parents[2]
-_CANDIDATES = [Path(os.environ["HIGS_REAL_MODELS"])] if os.environ.get("HIGS_REAL_MODELS") else [
-    _ROOT.parent / "shared" / "real_models", _ROOT.parents[1] / "shared" / "real_models",
-    Path("/work/shared/real_models")]
-REAL_MODELS = next((p for p in _CANDIDATES if (p / "heat_cont.yaml").is_file()), None)
+from tests.conftest import REAL_MODELS as _FOLDER  # noqa: E402
+
+REAL_MODELS = _FOLDER if (_FOLDER / "heat_cont.yaml").is_file() else None
 
 needs_models = pytest.mark.skipif(REAL_MODELS is None, reason="../shared/real_models (heat_cont) not present")
 
@@ -66,7 +61,7 @@ class _Oracle:
     def _thomas(self, s, sub, sup, rhs):
         """Solve (s I - A) x = rhs for tridiagonal A given by (diag d, sub, sup); no pivoting is
         needed: s I - A is diagonally dominant here (|s + 808.02| >= 808.02 = 2 x 404.01)."""
-        mp, n = self.mp, self.n
+        n = self.n
         cp, dp = [None] * n, [None] * n
         den = s - self.d[0]
         cp[0] = -sup[0] / den

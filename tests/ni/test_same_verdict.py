@@ -8,9 +8,6 @@ at 1e8 rad/s, three orders below the 1/w term's own uncertainty: never a confide
 
 from __future__ import annotations
 
-import os
-from pathlib import Path
-
 import numpy as np
 import pytest
 
@@ -78,8 +75,7 @@ def test_rotated_lossless_rigid_plants_are_ni():
         assert r.verdict == "ni", (t, r.summary)
 
 
-# the published benchmark models next to the project (../shared/real_models), or where HIGS_REAL_MODELS says
-REAL_MODELS = Path(os.environ.get("HIGS_REAL_MODELS", Path(__file__).resolve().parents[3] / "shared" / "real_models"))
+from tests.conftest import REAL_MODELS  # noqa: E402
 
 
 @pytest.mark.parametrize("name", ["iss", "iss_colloc"])
