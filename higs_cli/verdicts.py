@@ -42,6 +42,7 @@ class FamilyVerdict(_Word):
     """The verdict on a family of plants (every member of an uncertain plant)."""
 
     CERTIFIED = "certified"
+    CERTIFIED_ON_MEASURED_BAND = "certified_on_measured_band"  # FRD members: on their measured points only
     NOT_CERTIFIED = "not_certified"
     UNDECIDED = "undecided"
 

@@ -12,7 +12,7 @@ Layers, bottom to top (a module may import its own layer and the layers below, n
    numerical cores use these helpers (a budget, a name in a C comment), so io sits below them; it
    never imports a core type (``make_scenario``, which builds a ``Scenario``, is in ``sim``).
 4. **cores** - the numerics: ``ni``, ``sim``, ``freq``, ``loop``, ``synthesis``, ``fit``, ``codegen``.
-   They import each other without a cycle (ni, sim < loop < synthesis < fit; freq < synthesis; sim <
+   They import each other without a cycle (ni, sim < loop < family < synthesis < fit; freq < synthesis; sim <
    codegen).
 5. **api** - ``higs_cli.api`` and the package's ``__init__`` (the public names).
 6. **shell** - ``report`` (Markdown/HTML/PNG writers) and ``batch`` (many plants, worker processes).
@@ -42,7 +42,7 @@ LAYERS = {
     "lti": ("lti",),
     "model": ("plant", "controller"),
     "io": ("io",),
-    "cores": ("ni", "sim", "freq", "loop", "synthesis", "fit", "codegen"),
+    "cores": ("ni", "sim", "freq", "loop", "family", "synthesis", "fit", "codegen"),
     "api": ("api", ROOT),
     "shell": ("report", "batch"),
     "cli": ("cli", "__main__"),

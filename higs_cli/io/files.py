@@ -34,7 +34,8 @@ from higs_cli.verdicts import Verdict
 MAX_STATES = 2000
 
 PLANT_KEYS = ("name", "description", "source", "state_space", "transfer_function", "precision", "frd",
-              "inputs", "outputs", "implementation", "expect")
+              "inputs", "outputs", "implementation", "expect",
+              "family")  # family: read by higs_cli.io.family_files (``--family``), ignored here
 SS_KEYS = ("A", "B", "C", "D")
 FRD_KEYS = ("file", "frequency_unit")
 EXPECT_KEYS = ("verdict", "design")
