@@ -19,7 +19,8 @@ from higs_cli.family.model import Family, corners, member_plant, nominal_params
 from higs_cli.verdicts import FamilyVerdict, LoopVerdict, is_ni
 
 _EPS = np.finfo(float).eps
-SCALE_STEPS = 8  # bisection steps for the largest widening of the intervals
+SCALE_STEPS = 5  # bisection steps for the largest widening of the intervals
+WIDEN_BUDGET = 5e6  # interval evaluations per widened family (undecided counts as not proved)
 GAIN_SCAN = 201  # points per parameter in the gain-mode search
 
 
@@ -147,19 +148,22 @@ def _member_multipliers(fam: Family, params: np.ndarray, k_h: np.ndarray, w0: fl
     return np.asarray(out.grid.tau, float), np.asarray(out.grid.nu_hat, float) / data.w0 * w0
 
 
-def _decide(fam: Family, k_h: np.ndarray, rounds: int = 4):
-    """(proved, BoundOutcome of the last try, (tau, nu_hat) proved or last tried, source, tries)."""
+def _decide(fam: Family, k_h: np.ndarray, rounds: int = 4, first=None, budget: float = 4e7):
+    """(proved, BoundOutcome of the last try, (tau, nu_hat) proved or last tried, source, tries, w0).
+
+    ``first``: multipliers (tau, nu_hat) to try before any other (the widening reuses those proved at 1)."""
     w0 = max(md.omega_n for md in fam.modes)
     modes = _hat_modes(fam, w0)
     box = _box(fam)
     tried = []
     last = None
-    cands = list(_candidates(fam, k_h, w0))
+    cands = [(first[0], first[1], "proved for the given intervals")] if first is not None else \
+        list(_candidates(fam, k_h, w0))
     i = 0
     while i < len(cands) and len(tried) < rounds:
         tau, nu_hat, src = cands[i]
         i += 1
-        out = lower_bound(modes, box, tau, k_h, nu_hat, tol=_tol(modes, tau, k_h, nu_hat))
+        out = lower_bound(modes, box, tau, k_h, nu_hat, tol=_tol(modes, tau, k_h, nu_hat), budget=budget)
         tried.append(src)
         last = (out, tau, nu_hat, src)
         if out.proved:
@@ -197,7 +201,10 @@ def certify_family_loop(fam: Family, controller, *, interval_scale: bool = True)
     if fam.kind == "members":
         return _members_loop(fam, controller)
     gp, gabs = worst_gain_mode(fam, k_h)
-    proved, out, mult, src, tried, w0 = _decide(fam, k_h)
+    if gabs >= 0:  # no certificate exists for that member: nothing to search
+        proved, out, mult, src, tried, w0 = False, None, None, "", [], max(md.omega_n for md in fam.modes)
+    else:
+        proved, out, mult, src, tried, w0 = _decide(fam, k_h)
     notes = [f"multipliers tried: {', '.join(tried) or 'none'}"]
     if fam.modal_residual > 0:
         notes.append(f"members are block diagonal in the nominal plant's modal coordinates (off-block part "
@@ -215,7 +222,7 @@ def certify_family_loop(fam: Family, controller, *, interval_scale: bool = True)
     elif out is not None and out.refuted:
         verdict = FamilyVerdict.NOT_CERTIFIED
         reason = f"no common multipliers found: each pair tried fails for a member ({out.reason})"
-    elif out is None:
+    elif out is None:  # no candidate: the nominal loop's own multiplier search failed
         verdict = FamilyVerdict.NOT_CERTIFIED
         reason = "the nominal plant's loop has no multipliers (its own certificate fails)"
     else:
@@ -227,7 +234,7 @@ def certify_family_loop(fam: Family, controller, *, interval_scale: bool = True)
                        gain_mode_abscissa(fam, pw, k_h))
     scale, checked = None, ()
     if interval_scale and verdict != FamilyVerdict.UNDECIDED:
-        scale, checked = largest_interval_scale(fam, k_h, verdict == FamilyVerdict.CERTIFIED)
+        scale, checked = largest_interval_scale(fam, k_h, mult if proved else None)
     return FamilyResult(fam.name, "modes", "loop", verdict, reason, int(out.intervals if out else 0), worst,
                         out.lower_bound if proved else None, mult_out, scale, checked, _mode_rows(fam),
                         tuple(notes), fam.modal_residual,
@@ -236,24 +243,26 @@ def certify_family_loop(fam: Family, controller, *, interval_scale: bool = True)
                                   "gain_mode_worst_abscissa_rad_s": gabs, "gain_mode_worst_member": gp.tolist()})
 
 
-def family_holds(fam: Family, k_h: np.ndarray) -> bool:
-    """The family loop certificate (frequency condition proved, gain-mode search clean) at these intervals."""
-    return bool(_decide(fam, k_h, rounds=2)[0])
+def family_holds(fam: Family, k_h: np.ndarray, first=None) -> bool:
+    """The frequency condition proved for every member of ``fam`` (common multipliers, ``first`` tried first)."""
+    return bool(_decide(fam, k_h, rounds=2, first=first, budget=WIDEN_BUDGET)[0])
 
 
-def largest_interval_scale(fam: Family, k_h: np.ndarray, holds_at_1: bool) -> tuple[float, tuple]:
+def largest_interval_scale(fam: Family, k_h: np.ndarray, proved_mult=None) -> tuple[float | None, tuple]:
     """Bisection on s (intervals [lo^s, hi^s]): the largest s at which the family certificate was proved.
 
-    Only the checked points are claimed (``scales_checked``: (s, proved) pairs); a larger family
-    contains every smaller one, so a proof at s covers every s' <= s.
+    ``proved_mult``: the multipliers proved at s = 1 (None: not certified at 1, search s < 1). A larger
+    family contains every smaller one (the widened intervals are nested), so a proof at s covers every
+    s' <= s; the points checked are in ``scales_checked`` ((s, proved) pairs).
     """
     cap = min(fam.max_damping_widening * (1 - 1e-9), 64.0)
     checked = []
+    holds_at_1 = proved_mult is not None
     if holds_at_1:
         lo, hi = 1.0, None
         s = 2.0
         while s < cap:
-            ok = family_holds(fam.widened(s), k_h)
+            ok = family_holds(fam.widened(s), k_h, proved_mult)
             checked.append((s, ok))
             if not ok:
                 hi = s
@@ -265,7 +274,7 @@ def largest_interval_scale(fam: Family, k_h: np.ndarray, holds_at_1: bool) -> tu
         lo, hi = 0.0, 1.0
     for _ in range(SCALE_STEPS):
         mid = 0.5 * (lo + hi)
-        ok = family_holds(fam.widened(mid), k_h)
+        ok = family_holds(fam.widened(mid), k_h, proved_mult)
         checked.append((mid, ok))
         if ok:
             lo = mid

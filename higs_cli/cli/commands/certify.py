@@ -34,7 +34,12 @@ the axis). Evidence: multipliers (tau, nu), the SPR margin of Z = T - TKG + sNG 
 smallest, both LMIs re-checked in the plant's coordinates (diagonally scaled, 50 digits where float64
 cannot decide), the certified gain range along K_h (every smaller scale is certified too); JSON key
 `loop`. `--at-omega-h` / `--omega-h-range LO,HI` add the certificate for that omega_h (continuous
-engine, JSON `loop.fixed_omega_h`); the exit code is then 0 when either certificate holds."""
+engine, JSON `loop.fixed_omega_h`); the exit code is then 0 when either certificate holds.
+
+Family mode (`--family`, docs/families.md): NI or, with `--controller`, the continuous loop certificate
+for every member of the plant file's `family:` block (modal scale intervals or member files). Verdicts
+(`family_verdict`): certified (exit 0), not_certified, undecided, certified_on_measured_band (FRD
+members), exit 1; JSON key `family`."""
 
 _STYLE = {Verdict.STRICTLY_NI: "bold green", Verdict.NI: "green", Verdict.NI_WITHIN_PRECISION: "yellow",
           Verdict.UNDECIDED: "magenta", Verdict.NOT_NI: "bold red"}
@@ -80,6 +85,9 @@ def register(app: typer.Typer) -> None:
         omega_h_range: Optional[str] = typer.Option(None, "--omega-h-range", metavar="LO,HI",
                                                     help="With --controller: also certify the loop for every "
                                                          "omega_h in [LO, HI] rad/s (continuous engine)."),
+        family: bool = typer.Option(False, "--family",
+                                    help="Certify every member of the plant file's family: block (NI, or the "
+                                         "continuous loop with --controller); JSON key family."),
         quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress and no tables; exit code and files only."),
     ) -> None:
         import warnings
@@ -92,6 +100,10 @@ def register(app: typer.Typer) -> None:
 
         warnings.filterwarnings("ignore", module="cvxpy")
         output_mode(json_path, quiet)
+        if family:
+            from higs_cli.cli.commands.certify_family import run_family_certify
+
+            run_family_certify(plant_file, controller_file, json_path)
         plant = load_plant(plant_file)
         if controller_file is not None or engine is not None or at_omega_h or omega_h_range is not None:
             from higs_cli.cli.commands.certify_loop import run_loop_certify
