@@ -43,7 +43,7 @@ class BoundOutcome:
     witness: tuple[np.ndarray, float, float] | None  # (params, w_hat, lambda_min) of the worst member seen
     refuted: bool  # the witness has lambda_min He Z <= -tol: these multipliers fail for that member
     intervals: int
-    evaluations: int
+    evaluations: int  # interval evaluations: frequency interval x sub-box (and x r-box for two channels)
     reason: str
 
 
@@ -123,7 +123,7 @@ def member_he_z(modes: list[ModeHat], params: np.ndarray, w_hat: float, tau, k, 
 
 
 def lower_bound(modes: list[ModeHat], box: np.ndarray, tau: np.ndarray, k: np.ndarray, nu_hat: np.ndarray, *,
-                tol: float, budget: float = 4e7) -> BoundOutcome:
+                tol: float, budget: float = 4e8) -> BoundOutcome:
     """Prove lambda_min He Z > tol over the family and [0, inf], or find a member where it fails.
 
     ``box[k] = ((a_lo, a_hi), (b_lo, b_hi), (g_lo, g_hi))`` per mode, normalized modes.
@@ -137,9 +137,9 @@ def lower_bound(modes: list[ModeHat], box: np.ndarray, tau: np.ndarray, k: np.nd
     for md, b in zip(modes, box):
         pts.append(md.wn * np.array([b[0][0], b[0][1]]))
     e = np.unique(np.concatenate(pts))
-    e = e[e <= W]
+    e = np.concatenate([e[e < W], [W]])  # [0, W] exactly, and v = 1/w in [0, up(1/W)] covers [W, inf]
     work = [(e[:-1], e[1:], np.zeros(e.size - 1, bool), 1),
-            (np.array([0.0]), np.array([1.0 / W]), np.ones(1, bool), 1)]
+            (np.array([0.0]), iv.up(np.array([1.0 / W])), np.ones(1, bool), 1)]
     best = (None, np.inf, np.inf)
     proved_min = np.inf
     n_int = evals = 0
@@ -179,7 +179,8 @@ def lower_bound(modes: list[ModeHat], box: np.ndarray, tau: np.ndarray, k: np.nd
                 j = np.argmin(trace_lo, axis=1)
                 worst_box.append(centers[-1][j])
             if m == 2:
-                lb, picks = _bloch_lower(per_mode, tau, tol, min(level + 3, BLOCH_LEVEL))
+                lb, picks, bloch_work = _bloch_lower(per_mode, tau, tol, min(level + 3, BLOCH_LEVEL))
+                evals += bloch_work
                 worst_box = [c[pk] for c, pk in zip(centers, picks)]
             else:
                 lb = _lambda_lower(tot_re, tot_im, tau, m)
@@ -260,8 +261,9 @@ def _bloch_lower(per_mode, tau, tol, max_level: int = 7):
     terms with independent parameters, so its minimum over the family is the sum of the per-mode minima:
     the separation is exact for every r. The sphere is covered by boxes of r (a box's lower bound is valid
     for every point of it, inside the ball too, where the form is larger than its minimum on the sphere),
-    refined where the bound fails. Returns the lower bound per frequency interval and, per mode, the index
-    of the sub-box that attains the bound at the worst r-box (for the witness)."""
+    refined where the bound fails. Returns the lower bound per frequency interval, per mode the index of
+    the sub-box that attains the bound at the worst r-box (for the witness), and the work done (r-box
+    times sub-box evaluations, counted against the budget)."""
     nw = per_mode[0][0, 0][0][0].shape[0]
     # octants of [-1, 1]^3
     e = np.array([[-1.0, 0.0], [0.0, 1.0]])
@@ -273,8 +275,10 @@ def _bloch_lower(per_mode, tau, tol, max_level: int = 7):
     worst_val = np.full(nw, np.inf)
     nsub = max(ent[0, 0][0][0].shape[1] for ent in per_mode)
     chunk = max(1, int(CHUNK // nsub))
+    work = 0
     for level in range(1, max_level + 1):
         parts = [_bloch_eval(per_mode, tau, wi[i:i + chunk], boxes[i:i + chunk]) for i in range(0, wi.size, chunk)]
+        work += wi.size * sum(ent[0, 0][0][0].shape[1] for ent in per_mode)
         val = np.concatenate([p[0] for p in parts])
         arg = [np.concatenate([p[1][k] for p in parts]) for k in range(len(per_mode))]
         order = np.argsort(val, kind="stable")
@@ -293,7 +297,7 @@ def _bloch_lower(per_mode, tau, tol, max_level: int = 7):
             np.minimum.at(lb, wi[bad], val[bad])
             break
         wi, boxes = _split_boxes(wi[bad], boxes[bad])
-    return lb, picks
+    return lb, picks, work
 
 
 def _split_boxes(wi, boxes):

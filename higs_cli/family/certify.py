@@ -19,8 +19,8 @@ from higs_cli.family.model import Family, corners, member_plant, nominal_params
 from higs_cli.verdicts import FamilyVerdict, LoopVerdict, is_ni
 
 _EPS = np.finfo(float).eps
-SCALE_STEPS = 5  # bisection steps for the largest widening of the intervals
-WIDEN_BUDGET = 5e6  # interval evaluations per widened family (undecided counts as not proved)
+SCALE_STEPS = 3  # bisection steps for the largest widening of the intervals
+WIDEN_BUDGET = 2e8  # interval evaluations per widened family (undecided counts as not proved)
 GAIN_SCAN = 201  # points per parameter in the gain-mode search
 
 
@@ -42,7 +42,7 @@ class FamilyResult:
 
     plant: str
     kind: str  # modes / members
-    question: str  # ni / loop
+    question: str  # negative_imaginary / loop
     family_verdict: str
     reason: str
     members_checked: int
@@ -148,7 +148,7 @@ def _member_multipliers(fam: Family, params: np.ndarray, k_h: np.ndarray, w0: fl
     return np.asarray(out.grid.tau, float), np.asarray(out.grid.nu_hat, float) / data.w0 * w0
 
 
-def _decide(fam: Family, k_h: np.ndarray, rounds: int = 4, first=None, budget: float = 4e7):
+def _decide(fam: Family, k_h: np.ndarray, rounds: int = 4, first=None, budget: float = 4e8):
     """(proved, BoundOutcome of the last try, (tau, nu_hat) proved or last tried, source, tries, w0).
 
     ``first``: multipliers (tau, nu_hat) to try before any other (the widening reuses those proved at 1)."""
@@ -251,10 +251,13 @@ def family_holds(fam: Family, k_h: np.ndarray, first=None) -> bool:
 def largest_interval_scale(fam: Family, k_h: np.ndarray, proved_mult=None) -> tuple[float | None, tuple]:
     """Bisection on s (intervals [lo^s, hi^s]): the largest s at which the family certificate was proved.
 
-    ``proved_mult``: the multipliers proved at s = 1 (None: not certified at 1, search s < 1). A larger
+    Only for intervals that contain 1 (None otherwise). ``proved_mult``: the multipliers proved at s = 1
+    (None: not certified at 1, search s < 1). A larger
     family contains every smaller one (the widened intervals are nested), so a proof at s covers every
     s' <= s; the points checked are in ``scales_checked`` ((s, proved) pairs).
     """
+    if any(not lo <= 1.0 <= hi for b in fam.box for lo, hi in b):
+        return None, ()  # [lo^s, hi^s] is nested in s only for intervals that contain 1
     cap = min(fam.max_damping_widening * (1 - 1e-9), 64.0)
     checked = []
     holds_at_1 = proved_mult is not None
@@ -343,11 +346,11 @@ def certify_family_ni(fam: Family, samples: int = 64, seed: int = 0) -> FamilyRe
         ok = all(is_ni(r.verdict) for r in rows)
         bad = [r for r in rows if not is_ni(r.verdict)]
         v = FamilyVerdict.CERTIFIED if ok else FamilyVerdict.NOT_CERTIFIED
-        return FamilyResult(fam.name, "members", "ni", v, "" if ok else f"member {bad[0].label} is {bad[0].verdict}",
+        return FamilyResult(fam.name, "members", "negative_imaginary", v, "" if ok else f"member {bad[0].label} is {bad[0].verdict}",
                             len(rows), bad[0] if bad else None, None, None, None, members=tuple(rows))
     ok, why = collocated_psd(fam)
     if ok:
-        return FamilyResult(fam.name, "modes", "ni", FamilyVerdict.CERTIFIED, "", 0, None, None, None, None,
+        return FamilyResult(fam.name, "modes", "negative_imaginary", FamilyVerdict.CERTIFIED, "", 0, None, None, None, None,
                             modes=_mode_rows(fam), notes=("every mode is collocated with a PSD residue: NI for every "
                                                           "positive scaling (docs/families.md)",),
                             modal_residual=fam.modal_residual)
@@ -355,9 +358,9 @@ def certify_family_ni(fam: Family, samples: int = 64, seed: int = 0) -> FamilyRe
     for p in pts:
         r = certify(member_plant(fam, p))
         if not is_ni(r.verdict):
-            return FamilyResult(fam.name, "modes", "ni", FamilyVerdict.NOT_CERTIFIED, f"a member is {r.verdict} ({why})",
+            return FamilyResult(fam.name, "modes", "negative_imaginary", FamilyVerdict.NOT_CERTIFIED, f"a member is {r.verdict} ({why})",
                                 len(pts), Member("not NI", p.tolist(), None, None, None, str(r.verdict)), None, None,
                                 None, modes=_mode_rows(fam), modal_residual=fam.modal_residual)
-    return FamilyResult(fam.name, "modes", "ni", FamilyVerdict.UNDECIDED,
+    return FamilyResult(fam.name, "modes", "negative_imaginary", FamilyVerdict.UNDECIDED,
                         f"{why}: the {len(pts)} members checked are NI, nothing is proved between them", len(pts), None,
                         None, None, None, modes=_mode_rows(fam), modal_residual=fam.modal_residual)

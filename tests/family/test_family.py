@@ -174,7 +174,8 @@ family:
   modes:
     per_mode: [{{mode: 1, frequency: [0.9, 1.0]}}]
 """
-    fam = make_family(load_family(_write(tmp_path, text)))
+    path = _write(tmp_path, text)
+    fam = make_family(load_family(path))
     lo, hi = _routh_window(0.9 * W2, W2)
     assert (hi - lo) / lo < 0.01 and 0.9 * W2 < lo and hi < W2  # an interior window, narrower than 1 %
     ctrl = Controller("higs", k_h=(1.0,), omega_h=(10.0,))
@@ -189,6 +190,16 @@ family:
     for a in (0.9, 1.0):
         ssa = member_plant(fam, np.array([[a, 1, 1], [1, 1, 1]])).ss
         assert np.max(np.linalg.eigvals(ssa.A + ssa.B @ ssa.C).real) < 0
+    # the command: exit 1, JSON under family with the same worst member
+    import json
+
+    ctrl_file = _write(tmp_path, "name: c\ncontroller: {type: higs, k_h: 1.0, omega_h: 10}\n", "c.yaml")
+    r = subprocess.run([sys.executable, "-m", "higs_cli", "certify", str(path), "--family", "--controller", str(ctrl_file),
+                        "--json", str(tmp_path / "out.json")], capture_output=True, text=True)
+    assert r.returncode == 1, r.stderr
+    out = json.loads((tmp_path / "out.json").read_text())["family"]
+    assert out["family_verdict"] == FamilyVerdict.NOT_CERTIFIED
+    assert out["worst_member"]["params"][0][0] == pytest.approx(res.worst_member.params[0][0], rel=1e-12)
 
 
 # ---------------------------------------------------------------- members: three FRD files

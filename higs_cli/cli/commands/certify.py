@@ -103,7 +103,7 @@ def register(app: typer.Typer) -> None:
         if family:
             from higs_cli.cli.commands.certify_family import run_family_certify
 
-            run_family_certify(plant_file, controller_file, json_path)
+            run_family_certify(plant_file, controller_file, json_path, engine)
         plant = load_plant(plant_file)
         if controller_file is not None or engine is not None or at_omega_h or omega_h_range is not None:
             from higs_cli.cli.commands.certify_loop import run_loop_certify

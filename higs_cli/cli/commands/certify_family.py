@@ -18,8 +18,13 @@ def _num(v) -> str:
     return "-" if v is None else (f"{v:.6g}" if isinstance(v, float) else str(v))
 
 
-def run_family_certify(plant_file: Path, controller_file: Optional[Path], json_path: Optional[Path]) -> None:
+def run_family_certify(plant_file: Path, controller_file: Optional[Path], json_path: Optional[Path],
+                       engine: Optional[str] = None) -> None:
     """Certify NI (no controller) or the continuous loop (with one) for every member; exits."""
+    from higs_cli.cli.commands.common import fail
+
+    if engine not in (None, "continuous"):
+        fail("command line: --family certifies the continuous loop only (--engine continuous)", 2)
     from rich.table import Table
 
     from higs_cli.cli.markup import markup_text as escape
