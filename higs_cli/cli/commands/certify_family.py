@@ -62,8 +62,8 @@ def run_family_certify(plant_file: Path, controller_file: Optional[Path], json_p
     if res.multipliers is not None:
         con.print(f"common multipliers: tau {res.multipliers['tau']}, nu {res.multipliers['nu_s']} s")
     if res.largest_interval_scale is not None:
-        con.print(f"largest interval scale certified: {res.largest_interval_scale:.4g} (intervals [lo^s, hi^s]; "
-                  "checked points only)")
+        con.print(escape(f"largest interval scale certified: {res.largest_interval_scale:.4g} (intervals "
+                         "[lo^s, hi^s]; checked points only)"))
     for n in res.notes:
         con.print(f"note: {escape(n)}")
     con.print(f"[{_STYLE[res.family_verdict]}]family_verdict: {res.family_verdict}[/]"
