@@ -33,6 +33,7 @@ _LAZY: dict[str, tuple[str, str]] = {
     "Implementation": ("higs_cli.plant", "Implementation"),
     "Controller": ("higs_cli.controller", "Controller"),
     "certify": ("higs_cli.api", "certify"),
+    "certify_family": ("higs_cli.api", "certify_family"),
     "design": ("higs_cli.api", "design"),
     "simulate": ("higs_cli.api", "simulate"),
     "describing_function": ("higs_cli.api", "describing_function"),

@@ -124,6 +124,31 @@ def certify(plant: Any) -> Any:
     return certify_plant(as_plant(plant))
 
 
+def certify_family(plant_file: Any, controller: Any = None) -> Any:
+    """Decide NI, or with ``controller`` the continuous loop certificate, for every member of a family.
+
+    Parameters
+    ----------
+    plant_file : str or os.PathLike
+        A plant file with a ``family:`` block (modal scale intervals or member files), or a bundled
+        plant's name (docs/families.md).
+    controller : Controller, str or os.PathLike, optional
+        The controller (see :func:`as_controller`); without it, NI is decided for every member.
+
+    Returns
+    -------
+    FamilyResult
+        ``family_verdict`` (``certified``, ``not_certified``, ``undecided``, or
+        ``certified_on_measured_band`` for measured members), the worst member found and its margin,
+        the common multipliers and the largest certified scaling of the intervals.
+    """
+    from higs_cli.family import certify_family_loop, certify_family_ni, make_family
+    from higs_cli.io.family_files import load_family
+
+    fam = make_family(load_family(plant_file))
+    return certify_family_ni(fam) if controller is None else certify_family_loop(fam, as_controller(controller))
+
+
 def design(plant: Any, options: Any = None, *, certify_result: Any = None,
            progress: Callable[[int, int, str], None] | None = None, **option_fields: Any) -> Any:
     """Design a HIGS controller: K_h from the stability LMI, omega_h from a simulated sweep.

@@ -27,18 +27,14 @@ def run_family_certify(plant_file: Path, controller_file: Optional[Path], json_p
         fail("command line: --family certifies the continuous loop only (--engine continuous)", 2)
     from rich.table import Table
 
+    from higs_cli.api import certify_family
     from higs_cli.cli.markup import markup_text as escape
-    from higs_cli.family import certify_family_loop, certify_family_ni, make_family
-    from higs_cli.io.family_files import load_family
     from higs_cli.io.files import load_controller
 
-    fam = make_family(load_family(plant_file))
-    what = "the loop certificate" if controller_file is not None else "NI"
-    with stderr_console().status(f"certifying {what} for every member of {escape(fam.name)}"):
-        if controller_file is not None:
-            res = certify_family_loop(fam, load_controller(controller_file))
-        else:
-            res = certify_family_ni(fam)
+    ctrl = load_controller(controller_file) if controller_file is not None else None
+    what = "the loop certificate" if ctrl is not None else "NI"
+    with stderr_console().status(f"certifying {what} for every member of {escape(Path(plant_file).stem)}"):
+        res = certify_family(plant_file, ctrl)
     con = stdout_console()
     if res.modes:
         tab = Table(title=f"family of {escape(res.plant)}: modes (scales of the nominal)")
