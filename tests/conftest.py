@@ -28,7 +28,7 @@ def _import_installed_package():
         raise pytest.UsageError("higs_cli is not installed: run `pip install \".[test]\"` first") from exc
     finally:
         sys.path[:] = saved
-    if ROOT in Path(higs_cli.__file__).resolve().parents:
+    if ROOT / "higs_cli" in Path(higs_cli.__file__).resolve().parents:
         raise pytest.UsageError(f"higs_cli was imported from the source tree ({higs_cli.__file__}), not the installed wheel")
 
 

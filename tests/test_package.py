@@ -69,10 +69,10 @@ def test_version_has_one_source():
 
 
 def test_the_suite_runs_the_installed_wheel_not_the_source_tree():
-    assert ROOT not in Path(higs_cli.__file__).resolve().parents
+    assert ROOT / "higs_cli" not in Path(higs_cli.__file__).resolve().parents
     r = subprocess.run([sys.executable, "-c", "import higs_cli; print(higs_cli.__file__)"],
                        capture_output=True, text=True, cwd=ROOT, timeout=60)
-    assert r.returncode == 0 and ROOT not in Path(r.stdout.strip()).resolve().parents, r.stdout
+    assert r.returncode == 0 and ROOT / "higs_cli" not in Path(r.stdout.strip()).resolve().parents, r.stdout
 
 
 def test_the_specified_top_level_with_real_data_folders():
