@@ -146,7 +146,9 @@ def test_ctrl_c_in_batch_prints_no_worker_tracebacks(small_lib, tmp_path):
     env = {**os.environ, HOOK_ENV: json.dumps({"sleep": {s: 120 for s in stems}})}
     p = subprocess.Popen([sys.executable, "-m", "higs_cli", "batch", str(small_lib), "--steps", "load", "-j", "2",
                           "-q", "--results", str(tmp_path / "r.jsonl")], stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE, text=True, env=env, start_new_session=True, cwd=tmp_path)
+                         stderr=subprocess.PIPE, text=True, env=env, start_new_session=True, cwd=tmp_path,
+                         # a terminal's Ctrl-C: a shell's background job inherits SIGINT ignored
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     time.sleep(15)  # let the workers start (whenever it lands, no process may print a traceback)
     os.killpg(p.pid, signal.SIGINT)  # Ctrl-C reaches the whole process group, as on a terminal
     _out, err = p.communicate(timeout=120)
