@@ -14,7 +14,7 @@ import numpy as np
 from higs_cli.ni.result import CertifyResult
 from higs_cli.plant import Plant
 from higs_cli.report.figures import save_figure, subplots, symlog_ticks, title
-from higs_cli.report.html_page import md_matrix, md_table, md_text, write_report_pages
+from higs_cli.report.html_page import md_images, md_matrix, md_table, md_text, write_report_pages
 
 
 def _grid(plant: Plant, res: CertifyResult) -> np.ndarray:
@@ -124,8 +124,7 @@ def _markdown(res: CertifyResult, images: list[Path]) -> str:
     for n in res.notes:
         lines += ["", f"Note: {md_text(n)}"]
     lines += ["", "## Plots", ""]
-    for p in images:
-        lines += [f"![{CAPTIONS.get(p.stem, p.stem)}]({p.name})", ""]
+    lines += md_images(images, CAPTIONS)
     return "\n".join(lines) + "\n"
 
 

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from higs_cli.report.figures import save_figure, subplots, title
-from higs_cli.report.html_page import md_table, md_text, write_report_pages
+from higs_cli.report.html_page import md_images, md_table, md_text, write_report_pages
 
 HZ = 1.0 / (2.0 * np.pi)  # frequency axes in Hz, as in every plot of the tool; the tables keep rad/s too
 
@@ -102,8 +102,7 @@ def markdown(res: Any, images: list[str]) -> str:
         out.append("")
     out += [f"- {md_text(n)}" for n in res.notes]
     out += [""]
-    for i in images:
-        out += [f"![{CAPTIONS.get(Path(i).stem, Path(i).stem)}]({i})", ""]
+    out += md_images(images, CAPTIONS)
     return "\n".join(out) + "\n"
 
 

@@ -69,6 +69,16 @@ def write_df_plot(result: Any, path: str | Path) -> Path:
 CONTROLLER_NAMES = {"higs": "single-HIGS", "multi_higs": "multi-HIGS", "cascade_higs": "cascade-HIGS"}
 
 
+def _bode_axes(am, ap) -> None:
+    """Labels, legend and grid of one magnitude/phase pair of axes."""
+    am.set_ylabel("magnitude [dB]")
+    ap.set_ylabel("phase [deg]")
+    ap.set_xlabel("frequency [Hz]")
+    am.legend(fontsize=8)
+    for ax in (am, ap):
+        ax.grid(True, which="both", alpha=0.3)
+
+
 def bode_figure(result: Any, channels: list[int] | None = None):
     """Open vs DF closed loop for the diagonal channels, one column per channel (as in the paper)."""
     names = result.channels
@@ -86,12 +96,7 @@ def bode_figure(result: Any, channels: list[int] | None = None):
             ap.semilogx(f, _phase(r.open_loop[:, i, i]), ls, color="C0", ms=ms)
             ap.semilogx(f, _phase(r.closed_loop[:, i, i]), ls, color="C3", ms=ms)
         title(am, f"{names[i]} -> {names[i]}")
-        am.set_ylabel("magnitude [dB]")
-        ap.set_ylabel("phase [deg]")
-        ap.set_xlabel("frequency [Hz]")
-        am.legend(fontsize=8)
-        for ax in (am, ap):
-            ax.grid(True, which="both", alpha=0.3)
+        _bode_axes(am, ap)
     kind = CONTROLLER_NAMES.get(result.controller.get("type"), "HIGS")
     suptitle(fig, f"{result.plant}: open loop vs {kind} closed loop ({result.df_kind})")
     return fig
@@ -237,12 +242,7 @@ def open_loop_figure(plant_name: str, names, responses):
                 am.semilogx(f, _db(G[:, i, j]), ls, ms=2, label=lab)
                 ap.semilogx(f, _phase(G[:, i, j]), ls, ms=2)
         title(am, f"from input {j + 1}")
-        am.set_ylabel("magnitude [dB]")
-        ap.set_ylabel("phase [deg]")
-        ap.set_xlabel("frequency [Hz]")
-        am.legend(fontsize=8)
-        for ax in (am, ap):
-            ax.grid(True, which="both", alpha=0.3)
+        _bode_axes(am, ap)
     suptitle(fig, f"{plant_name}: open-loop frequency response G(jw)")
     return fig
 

@@ -51,6 +51,15 @@ def md_text(text: object) -> str:
     return _MD_LEAD.sub(lambda m: m.group(1) + m.group(2)[:-1] + "\\" + m.group(2)[-1], escaped)
 
 
+def md_images(paths: Iterable[str | Path], captions: dict[str, str]) -> list[str]:
+    """Markdown lines embedding each image ``paths`` names (by file name, beside report.md), captioned
+    by ``captions[stem]`` or the stem itself."""
+    lines: list[str] = []
+    for p in map(Path, paths):
+        lines += [f"![{captions.get(p.stem, p.stem)}]({p.name})", ""]
+    return lines
+
+
 def md_table(head: Sequence[str], rows: Iterable[Sequence[object]], align: str | None = None) -> list[str]:
     """A Markdown table; cells are Markdown already (escape names with :func:`md_text`).
 

@@ -16,7 +16,7 @@ import numpy as np
 from higs_cli.loop.result import LoopCertificate
 from higs_cli.plant import Plant
 from higs_cli.report.figures import save_figure, subplots, symlog_ticks, title
-from higs_cli.report.html_page import md_table, md_text, write_report_pages
+from higs_cli.report.html_page import md_images, md_table, md_text, write_report_pages
 
 HZ = 1.0 / (2.0 * np.pi)  # frequency axes in Hz, as in every plot of the tool; the tables keep rad/s
 
@@ -118,8 +118,7 @@ def _markdown(res: LoopCertificate, images: list[Path]) -> str:
         lines += md_table(["from [rad/s]", "to [rad/s]", "carrier"],
                           ([f"{b.lo_rad_s:.4g}", f"{b.hi_rad_s:.4g}", md_text(b.carrier)] for b in res.bands), "rrl")
     lines += [""]
-    for p in images:
-        lines += [f"![{CAPTIONS.get(p.stem, p.stem)}]({p.name})", ""]
+    lines += md_images(images, CAPTIONS)
     return "\n".join(lines) + "\n"
 
 
