@@ -9,7 +9,7 @@ set -u
 cd "$(dirname "$0")/.."
 args=("$@")
 # default: the modules whose outcome is a verdict, and the certify CLI tests outside them
-[ ${#args[@]} -gt 0 ] || args=(tests/ni tests/loop tests/fit -q
+[ ${#args[@]} -gt 0 ] || args=(tests/ni tests/loop tests/fit tests/family -q
                               tests/test_cli_issue14.py::test_json_dash_prints_json_on_stdout
                               tests/test_cli_issue14.py::test_certify_details_have_no_numpy_array_repr)
 rc=0

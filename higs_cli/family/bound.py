@@ -103,6 +103,40 @@ def _subboxes(lo: float, hi: float, count: int) -> tuple[np.ndarray, np.ndarray]
     return e[:-1], e[1:]
 
 
+NEAR = 2.0  # damping is subdivided only for frequencies within a factor NEAR of a mode's frequency box
+
+
+def _groups(modes, box, lo, hi, tail):
+    """Split a batch of frequency intervals into groups of one shape: (is_tail, near per mode, mask).
+
+    Far from its resonance a mode's term hardly depends on its damping (and within the proof any cover
+    of the parameter box is valid), so there the damping interval stays one cell and only the frequency
+    scale is subdivided: the sub-box count grows as 2^level instead of 4^level."""
+    flags = np.zeros((lo.size, len(modes)), bool)
+    for k, (md, bx) in enumerate(zip(modes, box)):
+        flags[:, k] = ~tail & (hi >= md.wn * bx[0][0] / NEAR) & (lo <= md.wn * bx[0][1] * NEAR)
+    for is_tail in (False, True):
+        for key in np.unique(flags[tail == is_tail], axis=0):
+            sel = (tail == is_tail) & np.all(flags == key, axis=1)
+            if np.any(sel):
+                yield is_tail, tuple(bool(x) for x in key), sel
+
+
+def _graded(lo: float, hi: float, count: int, center: np.ndarray, eps: np.ndarray):
+    """Per frequency interval, ``count`` cells covering [lo, hi] exactly (shared edges, the end points
+    themselves), narrow (about ``eps``) near ``center`` and widening geometrically away from it: a mode's
+    term varies fast only near its resonance, a_k omega_n = omega. Any cover keeps the bound valid."""
+    if count == 1 or not hi > lo:
+        return np.full((center.size, 1), lo), np.full((center.size, 1), hi)
+    c = np.clip(center, lo, hi)[:, None]
+    e_ = np.broadcast_to(np.asarray(eps, float), center.shape)[:, None]
+    t0, t1 = np.arcsinh((lo - c) / e_), np.arcsinh((hi - c) / e_)
+    e = c + e_ * np.sinh(t0 + (t1 - t0) * np.linspace(0.0, 1.0, count + 1)[None])
+    e[:, 0], e[:, -1] = lo, hi
+    e = np.clip(np.maximum.accumulate(e, axis=1), lo, hi)  # monotone despite round-off
+    return e[:, :-1], e[:, 1:]
+
+
 def member_he_z(modes: list[ModeHat], params: np.ndarray, w_hat: float, tau, k, nu_hat) -> float:
     """lambda_min He Z(j w_hat) of one member (float64; for the search, not for the proof)."""
     m = tau.size
@@ -146,10 +180,7 @@ def lower_bound(modes: list[ModeHat], box: np.ndarray, tau: np.ndarray, k: np.nd
     while work:
         lo, hi, tail, level = work.pop()
         n = 2 ** level
-        for is_tail in (False, True):
-            sel = tail == is_tail
-            if not np.any(sel):
-                continue
+        for is_tail, near, sel in _groups(modes, box, lo, hi, tail):
             wl, wh = lo[sel], hi[sel]
             w = (wl[:, None], wh[:, None])
             tot_re = {(i, j): (np.zeros(wl.size), np.zeros(wl.size)) for i in range(m) for j in range(i, m)}
@@ -157,10 +188,14 @@ def lower_bound(modes: list[ModeHat], box: np.ndarray, tau: np.ndarray, k: np.nd
             worst_box, per_mode, centers = [], [], []
             for md, bx in zip(modes, box):
                 na = n if bx[0][1] > bx[0][0] else 1
-                nb = n if md.oscillatory and bx[1][1] > bx[1][0] else 1
-                al, ah = _subboxes(*bx[0], na)
+                nb = n if md.oscillatory and bx[1][1] > bx[1][0] and near[len(per_mode)] else 1
+                if md.oscillatory and not is_tail:
+                    eps = max(bx[1][0] * md.zeta, 1e-12) + (wh - wl) / (2 * md.wn)
+                    al, ah = _graded(*bx[0], na, 0.5 * (wl + wh) / md.wn, eps)
+                else:
+                    al, ah = (np.broadcast_to(x, (wl.size, na)) for x in _subboxes(*bx[0], na))
                 bl, bh = _subboxes(*bx[1], nb)
-                A = (np.repeat(al, nb)[None], np.repeat(ah, nb)[None])
+                A = (np.repeat(al, nb, axis=1), np.repeat(ah, nb, axis=1))
                 Bb = (np.tile(bl, na)[None], np.tile(bh, na)[None])
                 ent = _entries(md, w, A, Bb, is_tail, tk, nu_hat)
                 evals += wl.size * na * nb
@@ -175,13 +210,14 @@ def lower_bound(modes: list[ModeHat], box: np.ndarray, tau: np.ndarray, k: np.nd
                     tot_re[kk] = iv.add(tot_re[kk], iv.hull(re, 1))
                     tot_im[kk] = iv.add(tot_im[kk], iv.hull(im, 1))
                 per_mode.append(scaled)
-                centers.append(np.stack([0.5 * (A[0][0] + A[1][0]), 0.5 * (Bb[0][0] + Bb[1][0])], axis=1))
+                centers.append(np.stack(np.broadcast_arrays(0.5 * (A[0] + A[1]), 0.5 * (Bb[0] + Bb[1])), axis=2))
                 j = np.argmin(trace_lo, axis=1)
-                worst_box.append(centers[-1][j])
+                worst_box.append(centers[-1][np.arange(wl.size), j])
             if m == 2:
-                lb, picks, bloch_work = _bloch_lower(per_mode, tau, tol, min(level + 3, BLOCH_LEVEL))
+                lb, picks, bloch_work = _bloch_lower(per_mode, tau, tol, level + 1 if level < MAX_LEVEL else BLOCH_LEVEL,
+                                                     budget - evals)
                 evals += bloch_work
-                worst_box = [c[pk] for c, pk in zip(centers, picks)]
+                worst_box = [c[np.arange(wl.size), pk] for c, pk in zip(centers, picks)]
             else:
                 lb = _lambda_lower(tot_re, tot_im, tau, m)
             n_int += wl.size
@@ -251,11 +287,10 @@ def _lambda_lower(tot_re, tot_im, tau, m: int) -> np.ndarray:
     return out
 
 
-BLOCH_LEVEL = 7  # r-boxes down to 2/2^7 per axis
-CHUNK = 2e5  # (r-box, sub-box) pairs evaluated at once: bounds the memory
+BLOCH_LEVEL = 10  # r-boxes down to 2/2^10 per axis (at the finest parameter level only)
 
 
-def _bloch_lower(per_mode, tau, tol, max_level: int = 7):
+def _bloch_lower(per_mode, tau, tol, max_level: int = 7, budget: float = np.inf):
     """Two channels: lambda_min H = min over unit r in R^3 of t(H) + r . eta(H), eta = ((h11 - h22)/2, Re h12,
     -Im h12) (the Bloch form of v* H v). For a fixed r, v* He Z v is a real scalar and a sum over modes of
     terms with independent parameters, so its minimum over the family is the sum of the per-mode minima:
@@ -273,27 +308,26 @@ def _bloch_lower(per_mode, tau, tol, max_level: int = 7):
     lb = np.full(nw, np.inf)
     picks = [np.zeros(nw, int) for _ in per_mode]
     worst_val = np.full(nw, np.inf)
-    nsub = max(ent[0, 0][0][0].shape[1] for ent in per_mode)
-    chunk = max(1, int(CHUNK // nsub))
+    stacked = _stack_entries(per_mode)
     work = 0
     for level in range(1, max_level + 1):
-        parts = [_bloch_eval(per_mode, tau, wi[i:i + chunk], boxes[i:i + chunk]) for i in range(0, wi.size, chunk)]
-        work += wi.size * sum(ent[0, 0][0][0].shape[1] for ent in per_mode)
-        val = np.concatenate([p[0] for p in parts])
-        arg = [np.concatenate([p[1][k] for p in parts]) for k in range(len(per_mode))]
+        val = _bloch_eval(stacked, tau, wi, boxes)
+        work += wi.size * stacked[-1][-1]
         order = np.argsort(val, kind="stable")
         first_w, first_i = np.unique(wi[order], return_index=True)
         best_i = order[first_i]  # per interval present: its r-box with the smallest bound this round
         upd = val[best_i] < worst_val[first_w]
         worst_val[first_w[upd]] = val[best_i[upd]]
-        for k in range(len(per_mode)):  # the worst r-box so far: its sub-boxes give the witness
-            picks[k][first_w[upd]] = arg[k][best_i[upd]]
+        if np.any(upd):  # the worst r-box so far: its sub-boxes give the witness
+            arg = _bloch_args(stacked, tau, wi[best_i[upd]], boxes[best_i[upd]])
+            for k in range(len(per_mode)):
+                picks[k][first_w[upd]] = arg[k]
         ok = val > tol
         np.minimum.at(lb, wi[ok], val[ok])
         bad = ~ok
         if not np.any(bad):
             break
-        if level == max_level:
+        if level == max_level or work > budget:  # not proved: the caller splits or stops
             np.minimum.at(lb, wi[bad], val[bad])
             break
         wi, boxes = _split_boxes(wi[bad], boxes[bad])
@@ -321,29 +355,41 @@ def _split_boxes(wi, boxes):
     return w[keep], b[keep]
 
 
-def _bloch_eval(per_mode, tau, wi, boxes):
-    """Lower bound of v* He Z v over each (frequency interval wi, r-box), and the argmin sub-box per mode.
+def _stack_entries(per_mode):
+    """The entries the Bloch form needs, every mode's sub-boxes side by side (the kernel's layout), and
+    per frequency interval whether all of them are finite below 1e300 (the kernel's contract; the other
+    intervals are not proved)."""
+    cols = [(ent[0, 0][0][0], ent[1, 1][0][0], ent[0, 1][0][0], ent[0, 1][0][1], ent[0, 1][1][0], ent[0, 1][1][1])
+            for ent in per_mode]
+    arrays = tuple(np.ascontiguousarray(np.concatenate([c[q] for c in cols], axis=1), dtype=float) for q in range(6))
+    ok = np.all([np.all(np.abs(a) < 1e300, axis=1) for a in arrays], axis=0)  # NaN compares False: not ok
+    arrays = tuple(np.where(ok[:, None], a, 0.0) for a in arrays)
+    offsets = np.concatenate([[0], np.cumsum([c[0].shape[1] for c in cols])]).astype(np.int64)
+    return arrays + (ok, offsets)
 
-    Only lower ends are needed: (1 +- X) >= 0 on the ball, so those products take two candidates."""
-    x0, x1 = boxes[:, None, 0, 0], boxes[:, None, 0, 1]
-    y0, y1 = boxes[:, None, 1, 0], boxes[:, None, 1, 1]
-    z0, z1 = boxes[:, None, 2, 0], boxes[:, None, 2, 1]
-    p0, p1 = iv.down(1.0 + x0), iv.up(1.0 + x1)  # 1 + X, nonnegative
-    m0, m1 = iv.down(1.0 - x1), iv.up(1.0 - x0)  # 1 - X, nonnegative
-    total = iv.down(0.5 * iv.down(np.minimum(p0 * tau[0], p1 * tau[0]) + np.minimum(m0 * tau[1], m1 * tau[1])))[:, 0]
-    args = []
-    for ent in per_mode:
-        h0, h1 = (x[wi] for x in ent[0, 0][0])
-        k0, k1 = (x[wi] for x in ent[1, 1][0])
-        r0, r1 = (x[wi] for x in ent[0, 1][0])
-        i0, i1 = (x[wi] for x in ent[0, 1][1])
-        a = iv.down(np.minimum(p0 * h0, p1 * h0))
-        b = iv.down(np.minimum(m0 * k0, m1 * k0))
-        c = iv.down(np.minimum(np.minimum(y0 * r0, y0 * r1), np.minimum(y1 * r0, y1 * r1)))
-        q = iv.down(iv.down(0.5 * iv.down(a + b)) + c)
-        q = iv.down(q - iv.up(np.maximum(  # minus the upper end of Z Im h12
-            np.maximum(z0 * i0, z0 * i1), np.maximum(z1 * i0, z1 * i1))))
-        j = np.argmin(q, axis=1)
-        args.append(j)
-        total = iv.down(total + q[np.arange(j.size), j])
-    return total, args
+
+def _run_kernel(stacked, tau, wi, boxes, want_args: bool):
+    from higs_cli.family.bloch_kernel import bloch_eval
+
+    *arrays, ok, offsets = stacked
+    order = np.argsort(wi, kind="stable")  # one frequency interval's rows at a time: they stay in cache
+    wi = np.ascontiguousarray(wi[order], dtype=np.int64)
+    total = np.empty(wi.size)
+    args = np.full((offsets.size - 1, wi.size), 0 if want_args else -1, np.int64)
+    bloch_eval(*arrays, offsets, np.ascontiguousarray(tau, dtype=float), wi,
+               np.ascontiguousarray(boxes[order], dtype=float), total, args)
+    total[~ok[wi]] = -np.inf
+    out_t, out_a = np.empty_like(total), np.empty_like(args)
+    out_t[order], out_a[:, order] = total, args
+    return out_t, out_a
+
+
+def _bloch_eval(stacked, tau, wi, boxes) -> np.ndarray:
+    """Lower bound of v* He Z v over each (frequency interval wi, r-box) (the compiled kernel
+    :func:`higs_cli.family.bloch_kernel.bloch_eval`)."""
+    return _run_kernel(stacked, tau, wi, boxes, False)[0]
+
+
+def _bloch_args(stacked, tau, wi, boxes) -> list:
+    """Per mode, the sub-box attaining the bound of each given (frequency interval, r-box)."""
+    return list(_run_kernel(stacked, tau, wi, boxes, True)[1])

@@ -20,8 +20,9 @@ from higs_cli.verdicts import FamilyVerdict, LoopVerdict, is_ni
 
 _EPS = np.finfo(float).eps
 SCALE_STEPS = 3  # bisection steps for the largest widening of the intervals
-WIDEN_BUDGET = 2e8  # interval evaluations per widened family (undecided counts as not proved)
+WIDEN_BUDGET = 1e8  # interval evaluations per widened family (undecided counts as not proved)
 GAIN_SCAN = 201  # points per parameter in the gain-mode search
+ROBUST_CORNERS, ROBUST_DRAWS, ROBUST_GRID = 64, 16, 240  # the sample and grid of the common-multiplier search
 
 
 @dataclass(frozen=True)
@@ -126,11 +127,50 @@ def _tol(modes: list[ModeHat], tau, k, nu_hat) -> float:
     return 1e3 * (len(modes) * 2 + tau.size) * _EPS * size
 
 
+def robust_multipliers(fam: Family, k_h: np.ndarray, w0: float, extra=()) -> tuple | None:
+    """Common multipliers (tau, nu_hat) maximizing the smallest lambda_min He Z over a frequency grid and
+    a sample of members: the nominal, the corners (at most ROBUST_CORNERS), ROBUST_DRAWS drawn members
+    (seed 0) and ``extra``. A candidate for the proof (:func:`higs_cli.family.bound.lower_bound` decides),
+    never a proof itself; None when the grid admits no positive margin or the solver fails."""
+    from higs_cli.family.model import draw_members
+    from higs_cli.lti import freqresp
+    from higs_cli.loop.multipliers import SOLVED, he
+    from higs_cli.loop.sdp import LMIBlock, maximize_margin
+
+    m = k_h.size
+    box = _box(fam)
+    wn = np.array([md.omega_n for md in fam.modes])
+    lo, hi = np.min(wn * box[:, 0, 0]), np.max(wn * box[:, 0, 1])
+    w = np.unique(np.concatenate([np.geomspace(1e-3 * lo, 1e2 * hi, ROBUST_GRID // 2),
+                                  np.linspace(0.9 * lo, 1.1 * hi, ROBUST_GRID // 2)]))
+    pts = [nominal_params(fam), *corners(fam, ROBUST_CORNERS), *draw_members(fam, ROBUST_DRAWS, 0), *extra]
+    E = np.array([np.diag(np.eye(m)[i]) for i in range(m)])  # (m, m, m)
+    K = np.diag(k_h)
+    blocks = []
+    for p in pts:
+        ss = member_plant(fam, p).ss
+        G = freqresp(ss, np.concatenate([[0.0], w]))  # rad/s; with w_hat = w / w0, j w N G = j w_hat N_hat G
+        Ft = E[None] - he(E[None] @ K[None, None] @ G[:, None])
+        Fn = he(1j * (np.concatenate([[0.0], w]) / w0)[:, None, None, None] * (E[None] @ G[:, None]))
+        blocks.append(LMIBlock(np.zeros((G.shape[0], m, m), complex), np.concatenate([Ft, Fn], axis=1)))
+        CBh = (ss.C @ ss.B) / w0  # w = inf: Z -> T + N_hat (C B / w0)
+        blocks.append(LMIBlock(np.zeros((m, m)), np.concatenate([E, he(E @ CBh)])))
+    sol = maximize_margin(blocks, np.zeros(2 * m), np.concatenate([np.ones(m), np.full(m, 1e9)]), t_max=1.0)
+    if sol.status not in SOLVED or not sol.t > 0 or not np.all(np.isfinite(sol.v)):
+        return None
+    v = np.clip(sol.v, 0.0, None)
+    return v[:m].copy(), v[m:].copy()
+
+
 def _candidates(fam: Family, k_h: np.ndarray, w0: float):
-    """Multiplier candidates (tau, nu_hat): the nominal certificate's, then each corner member's own."""
+    """Multiplier candidates (tau, nu_hat): the common multipliers of a sample of members first, then
+    the nominal certificate's."""
     from higs_cli.loop.continuous import multipliers_spr
     from higs_cli.loop.problem import loop_data
 
+    rm = robust_multipliers(fam, k_h, w0)
+    if rm is not None:
+        yield rm[0], rm[1], "members sampled on a grid"
     data = loop_data(fam.nominal.ss, fam.source)
     out = multipliers_spr(data, k_h)
     if out.spr_ok:
@@ -157,10 +197,15 @@ def _decide(fam: Family, k_h: np.ndarray, rounds: int = 4, first=None, budget: f
     box = _box(fam)
     tried = []
     last = None
-    cands = [(first[0], first[1], "proved for the given intervals")] if first is not None else \
-        list(_candidates(fam, k_h, w0))
+    lazy = _candidates(fam, k_h, w0)  # a generator: its multiplier searches run only when reached
+    cands = [(first[0], first[1], "proved for the given intervals")] if first is not None else []
     i = 0
-    while i < len(cands) and len(tried) < rounds:
+    while len(tried) < rounds:
+        if i == len(cands):
+            nxt = next(lazy, None)
+            if nxt is None:
+                break
+            cands.append(nxt)
         tau, nu_hat, src = cands[i]
         i += 1
         out = lower_bound(modes, box, tau, k_h, nu_hat, tol=_tol(modes, tau, k_h, nu_hat), budget=budget)
@@ -168,6 +213,9 @@ def _decide(fam: Family, k_h: np.ndarray, rounds: int = 4, first=None, budget: f
         last = (out, tau, nu_hat, src)
         if out.proved:
             return True, out, (tau, nu_hat), src, tried, w0
+        nxt = next(lazy, None) if len(tried) < rounds else None  # sampled and nominal before witnesses
+        if nxt is not None:
+            cands.insert(i, nxt)
         if out.witness is not None and out.witness[0] is not None:
             mm = _member_multipliers(fam, out.witness[0], k_h, w0)
             if mm is not None:
@@ -245,7 +293,7 @@ def certify_family_loop(fam: Family, controller, *, interval_scale: bool = True)
 
 def family_holds(fam: Family, k_h: np.ndarray, first=None) -> bool:
     """The frequency condition proved for every member of ``fam`` (common multipliers, ``first`` tried first)."""
-    return bool(_decide(fam, k_h, rounds=2, first=first, budget=WIDEN_BUDGET)[0])
+    return bool(_decide(fam, k_h, rounds=1 if first is not None else 2, first=first, budget=WIDEN_BUDGET)[0])
 
 
 def largest_interval_scale(fam: Family, k_h: np.ndarray, proved_mult=None) -> tuple[float | None, tuple]:
