@@ -121,7 +121,7 @@ def test_mems_family_verdict_margin_and_scale(mems_family):
 
 def test_mems_200_members_certified_alone_and_simulated(mems_family):
     """200 drawn members: each certified alone; He Z > 0 with the family's multipliers on a dense grid;
-    20 simulated with both engines settle."""
+    each simulated with both engines settles."""
     from higs_cli.api import simulate
     from higs_cli.loop.core import certify_loop
 
@@ -136,11 +136,11 @@ def test_mems_200_members_certified_alone_and_simulated(mems_family):
         assert np.min(he_z_min(member, k, tau, nu, w)) > 0
         cert = certify_loop(member, ctrl, engine="continuous", gain_range=False)
         assert cert.verdict == LoopVerdict.CERTIFIED, (i, p.tolist(), cert.reason)
-    for i, p in enumerate(draws[:20]):
+    for i, p in enumerate(draws):  # every member, both engines: a 50 ms pulse edge, then 10 ms more
         member = member_plant(fam, p, name=f"member_{i}")
         for engine in ("continuous", "discrete"):
-            run = simulate(member, ctrl, "pulse", engine=engine, sample_rate_hz=80000.0)
-            assert all(m.settled for m in run.metrics["closed_loop"]), (i, engine)
+            run = simulate(member, ctrl, "pulse", engine=engine, sample_rate_hz=80000.0, duration=0.06)
+            assert all(m.settled and m.edges >= 1 for m in run.metrics["closed_loop"]), (i, engine)
 
 
 # ---------------------------------------------------------------- a gain-mode instability inside the family
