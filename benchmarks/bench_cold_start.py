@@ -59,7 +59,7 @@ def _fresh_venv(folder: Path) -> str:
 
 
 def _imports(python: str, env: dict) -> list[tuple[float, str]]:
-    p = subprocess.run([python, "-X", "importtime", "-c", "import higs_cli.cli.app, higs_cli.design.core"],
+    p = subprocess.run([python, "-X", "importtime", "-c", "import higs_cli.cli.app, higs_cli.synthesis.core"],
                        env=env, capture_output=True, text=True)
     rows = []
     for line in p.stderr.splitlines():
@@ -110,7 +110,7 @@ def main(argv: list[str]) -> str:
     lines = rows + ["", f"{'Fresh venv' if fresh else 'This interpreter'}; NUMBA_CPU_NAME="
                     f"{os.environ.get('NUMBA_CPU_NAME', 'host')}; load average {os.getloadavg()[0]:.2f}, "
                     f"{os.cpu_count()} CPU(s).", "",
-                    "Largest cumulative imports of `import higs_cli.cli.app, higs_cli.design.core` (s):", ""]
+                    "Largest cumulative imports of `import higs_cli.cli.app, higs_cli.synthesis.core` (s):", ""]
     lines += [f"- {t:.3f} {name.strip()}" for t, name in imps]
     text = "\n".join(lines) + "\n"
     if argv:
