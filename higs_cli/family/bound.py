@@ -23,6 +23,8 @@ from higs_cli.family import interval as iv
 
 _EPS = np.finfo(float).eps
 MAX_LEVEL = 6  # at most 2^6 x 2^6 sub-boxes of (a, b) per mode and frequency interval
+CELLS_PER_BATCH = 4e5  # frequency intervals x sub-boxes evaluated at once (each array 3.2 MB)
+MAX_BOXES = 2e6  # r-boxes of one refinement round (48 bytes each)
 
 
 @dataclass(frozen=True)
@@ -180,6 +182,10 @@ def lower_bound(modes: list[ModeHat], box: np.ndarray, tau: np.ndarray, k: np.nd
     while work:
         lo, hi, tail, level = work.pop()
         n = 2 ** level
+        fit = max(1, int(CELLS_PER_BATCH // (len(modes) * n * n)))  # bounded memory: a batch at a time
+        if lo.size > fit:
+            work.append((lo[fit:], hi[fit:], tail[fit:], level))
+            lo, hi, tail = lo[:fit], hi[:fit], tail[:fit]
         for is_tail, near, sel in _groups(modes, box, lo, hi, tail):
             wl, wh = lo[sel], hi[sel]
             w = (wl[:, None], wh[:, None])
@@ -327,7 +333,8 @@ def _bloch_lower(per_mode, tau, tol, max_level: int = 7, budget: float = np.inf)
         bad = ~ok
         if not np.any(bad):
             break
-        if level == max_level or work > budget:  # not proved: the caller splits or stops
+        if level == max_level or work > budget or 8 * np.count_nonzero(bad) > MAX_BOXES:
+            # not proved here: the caller splits the frequency interval (or stops at its budget)
             np.minimum.at(lb, wi[bad], val[bad])
             break
         wi, boxes = _split_boxes(wi[bad], boxes[bad])
