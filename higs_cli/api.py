@@ -149,16 +149,23 @@ def certify_family(plant_file: Any, controller: Any = None) -> Any:
     return certify_family_ni(fam) if controller is None else certify_family_loop(fam, as_controller(controller))
 
 
-def design(plant: Any, options: Any = None, *, certify_result: Any = None,
+def design(plant: Any, options: Any = None, *, family: Any = False, certify_result: Any = None,
            progress: Callable[[int, int, str], None] | None = None, **option_fields: Any) -> Any:
     """Design a HIGS controller: K_h from the stability LMI, omega_h from a simulated sweep.
 
     Parameters
     ----------
     plant : Plant, StateSpace, str, control or scipy.signal system
-        The plant (see :func:`as_plant`).
+        The plant (see :func:`as_plant`); with ``family=True`` a plant file (or bundled name) with a
+        ``family:`` block.
     options : DesignOptions, optional
         All options at once; default ``DesignOptions()``.
+    family : bool or Family
+        Robust design (docs/families.md, "Robust design"): ``True`` takes the family of the plant file's
+        ``family:`` block, a :class:`~higs_cli.family.Family` (whose nominal plant is ``plant``) is used
+        as given. K_h is the nominal design's, scaled until the family loop certificate holds; omega_h
+        minimizes the worst-case settling over the members simulated (nominal, corners, 16 draws,
+        seed 0); ``result.family`` holds the certificate, the spread and the worst member.
     certify_result : CertifyResult, optional
         Reuse a :func:`certify` result instead of certifying again.
     progress : callable(done, total, label), optional
@@ -175,6 +182,8 @@ def design(plant: Any, options: Any = None, *, certify_result: Any = None,
         first (``result.guarantees``, ``result.headline``), every figure of it from one run
         (``result.delivered``), the LMI margins and the sweep. For a plant that is not NI the K_h search
         runs inside the loop certificate's certified gain range (certified synthesis, docs/design.md).
+        With ``family``, ``result.family`` is a :class:`~higs_cli.synthesis.family_design.FamilyDesign`
+        and ``result.sweep`` the worst-case sweep over the members.
     """
     from higs_cli.sim.scenarios import Scenario
     from higs_cli.synthesis.core import design_controller
@@ -191,7 +200,32 @@ def design(plant: Any, options: Any = None, *, certify_result: Any = None,
         if key in option_fields and np.ndim(option_fields[key]) == 0 and option_fields[key] is not None:
             option_fields[key] = (float(option_fields[key]),)
     opts = replace(opts, **option_fields).validate()
+    if family is not False and family is not None:
+        from higs_cli.synthesis.family_design import design_for_family
+
+        fam = _design_family(plant, family)
+        return design_for_family(fam, opts, certify_result=certify_result, progress=progress)
     return design_controller(as_plant(plant), opts, certify_result=certify_result, progress=progress)
+
+
+def _design_family(plant: Any, family: Any) -> Any:
+    """The Family of a robust design: the plant file's ``family:`` block (``family=True``) or ``family`` itself."""
+    from higs_cli.family import Family, make_family
+
+    if family is True:
+        if not isinstance(plant, (str, os.PathLike)):
+            raise ArgumentError("plant", "family=True reads the family: block of a plant file: expected a plant file "
+                                f"or bundled name, got {type(plant).__name__} (or pass a Family as family)")
+        from higs_cli.io.family_files import load_family
+
+        return make_family(load_family(plant))
+    if not isinstance(family, Family):
+        raise ArgumentError("family", f"expected True or a Family, got {type(family).__name__}")
+    nom, given = family.nominal, as_plant(plant)
+    if given is not nom and (given.ss is None or nom.ss is None or not all(
+            np.array_equal(getattr(given.ss, m), getattr(nom.ss, m)) for m in "ABCD")):
+        raise ArgumentError("family", "its nominal plant is not the plant given (pass family.nominal as plant)")
+    return family
 
 
 def simulate(plant: Any, controller: Any, scenario: Any = None, *, engine: str = "discrete",

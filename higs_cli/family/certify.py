@@ -179,7 +179,7 @@ def _decide(fam: Family, k_h: np.ndarray, rounds: int = 4, first=None, budget: f
 
 
 # ---------------------------------------------------------------- the loop certificate
-def certify_family_loop(fam: Family, controller, *, interval_scale: bool = True) -> FamilyResult:
+def certify_family_loop(fam: Family, controller, *, interval_scale: bool = True, budget: float = 4e8) -> FamilyResult:
     """The continuous loop certificate for every member of ``fam`` with the HIGS ``controller``.
 
     Parameters
@@ -190,6 +190,9 @@ def certify_family_loop(fam: Family, controller, *, interval_scale: bool = True)
         A ``higs`` or ``multi_higs`` controller, one gain per channel.
     interval_scale : bool
         Also search the largest widening ``s`` of every interval (``[lo^s, hi^s]``) still certified.
+    budget : float
+        Interval evaluations per multiplier pair tried (memory and time grow with it); past it the
+        verdict is ``undecided``.
 
     Returns
     -------
@@ -204,7 +207,7 @@ def certify_family_loop(fam: Family, controller, *, interval_scale: bool = True)
     if gabs >= 0:  # no certificate exists for that member: nothing to search
         proved, out, mult, src, tried, w0 = False, None, None, "", [], max(md.omega_n for md in fam.modes)
     else:
-        proved, out, mult, src, tried, w0 = _decide(fam, k_h)
+        proved, out, mult, src, tried, w0 = _decide(fam, k_h, budget=budget)
     notes = [f"multipliers tried: {', '.join(tried) or 'none'}"]
     if fam.modal_residual > 0:
         notes.append(f"members are block diagonal in the nominal plant's modal coordinates (off-block part "

@@ -81,7 +81,8 @@ def sweep_figure(result: Any, names: tuple[str, ...], reference: Any = None):
     fig.colorbar(sc, ax=axes[0].tolist(), label="gain fraction of the K_h search bound", shrink=0.8)
     handles, labels = axes[0][0].get_legend_handles_labels()  # below the axes: never over the points
     fig.legend(handles, labels, loc="outside lower center", ncols=min(4, len(labels)), fontsize=7)
-    suptitle(fig, f"omega_h sweep ({sw.n_runs} runs, {sw.context.get('scenario', {}).get('kind', '')})")
+    worst = f", worst case over {sw.context['family_members']} members" if sw.context.get("family_members") else ""
+    suptitle(fig, f"omega_h sweep ({sw.n_runs} runs, {sw.context.get('scenario', {}).get('kind', '')}{worst})")
     return fig
 
 
@@ -121,6 +122,12 @@ def response_figure(comparison: Any, names: tuple[str, ...]):
     if comparison.reference is not None:
         runs.append((comparison.reference.closed_loop, comparison.reference_name or "reference",
                      dict(color="tab:orange", lw=1.0, ls="--")))
+    _output_panels(axes, runs, windows, names, p)
+    return fig
+
+
+def _output_panels(axes: Any, runs: list, windows: list, names: tuple[str, ...], p: int) -> None:
+    """Row i of ``axes``: output i of every run in ``runs`` ((trajectory, label, style)) over each time window."""
     for i in range(p):
         for ax, (label_, t0, t1) in zip(axes[i], windows):
             for tr, label, kw in runs:
@@ -132,7 +139,88 @@ def response_figure(comparison: Any, names: tuple[str, ...]):
             ax.grid(True, alpha=0.3)
             title(ax, f"{names[i] if i < len(names) else f'y{i + 1}'}: {label_}", fontsize=9)
     axes[0][0].legend(fontsize=8)
+
+
+def family_figure(result: Any, names: tuple[str, ...]):
+    """Robust design: the worst member's response next to the nominal one (delivered controller, one row per
+    output: the whole run and the first rising edge), and the worst-output settling of every member simulated."""
+    fd = result.family
+    nom, worst = result.delivered.run, fd.worst_run.run
+    p = nom.closed_loop.y.shape[1]
+    sc = result.delivered.scenario
+    settle = [m.settling_time_s or 0.0 for m in list(nom.metrics["closed_loop"]) + list(worst.metrics["closed_loop"])]
+    edges = [float(e) for e in sc.breakpoints() if e < sc.duration_s]
+    t0 = edges[0] if edges else 0.0
+    windows = [("whole run", 0.0, sc.duration_s), ("first edge", t0, min(sc.duration_s, t0 + max(2e-3, 1.5 * max(settle))))]
+    fig, axes = subplots(p + 1, 2, figsize=(9.6, 2.8 * (p + 1)), squeeze=False)
+    runs = [(nom.closed_loop, "nominal plant", dict(color="tab:blue", lw=1.1)),
+            (worst.closed_loop, f"worst member ({fd.worst_member.label})", dict(color="tab:red", lw=1.0, ls="--"))]
+    _output_panels(axes, runs, windows, names, p)
+    ax = axes[p][0]
+    vals = [m.worst_settling_s for m in fd.members]
+    top = max((v for v in vals if v is not None), default=1.0) * 1.1
+    xs = np.arange(len(vals))
+    ok = [v is not None for v in vals]
+    ax.scatter(xs[ok], [v * 1e3 for v in vals if v is not None], s=14, color="tab:blue", label="member")
+    if not all(ok):
+        ax.scatter(xs[[not o for o in ok]], [top * 1e3] * (len(vals) - sum(ok)), marker="x", color="k", label="not settled")
+    w = fd.worst
+    ax.scatter([w], [(vals[w] if vals[w] is not None else top) * 1e3], marker="*", s=160, color="tab:red", zorder=5,
+               label="worst")
+    ax.set_xlabel("member (0 nominal, then corners, then draws)")
+    ax.set_ylabel("worst-output settling [ms]")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    title(ax, f"settling over the {len(vals)} members simulated", fontsize=9)
+    axes[p][1].axis("off")
+    suptitle(fig, f"robust design for the family of {fd.family}: delivered controller")
     return fig
+
+
+def plant_yaml(plant: Any, description: str) -> str:
+    """A plant file of ``plant``'s state-space model at full precision (``repr`` of every float), and its
+    implementation when it has one: ``higs simulate`` loads it."""
+    import yaml
+
+    ss = plant.ss
+    data: dict[str, Any] = {"name": plant.name, "description": description,
+                            "state_space": {k: [[float(v) for v in row] for row in M] for k, M in
+                                            (("A", ss.A), ("B", ss.B), ("C", ss.C), ("D", ss.D))}}
+    imp = plant.implementation
+    block = {k: v for k, v in (("sample_rate_hz", imp.sample_rate_hz), ("delay_samples", imp.delay_samples),
+                               ("output_limit", list(imp.output_limit) if imp.output_limit else None)) if v is not None}
+    if block:
+        data["implementation"] = block
+    return "# Written by `higs design --family`: the worst member simulated, in the nominal plant's modal coordinates.\n" + \
+        yaml.safe_dump(data, sort_keys=False, default_flow_style=None, width=120)
+
+
+def family_text(result: Any) -> str:
+    """The robust design's paragraph: how K_h and omega_h were chosen, the certificate, the spread, the worst member."""
+    fd = result.family
+    c = fd.certificate
+    sp = fd.spread
+    tried = ", ".join(f"c = {s:g} {v}" for s, v in fd.bisection)
+    margin = "" if c.margin_lower_bound is None else f" (margin lower bound {c.margin_lower_bound:.4g})"
+    w = fd.worst_member
+    st = fd.settings
+    stats = "none settled" if "max_s" not in sp else (f"min {_ms(sp['min_s'])}, median {_ms(sp['median_s'])}, "
+                                                     f"max {_ms(sp['max_s'])}")
+    what = (f"the nominal plant, {fd.corners} corners of the box and {fd.draws} members drawn log-uniformly with "
+            f"seed {fd.seed}" if fd.kind == "modes" else "the nominal plant and the member files")
+    return (f"Family of {md_text(fd.family)} ({fd.kind}). **Rigorous:** the family loop certificate of the delivered "
+            f"K_h (continuous HIGS loop, every omega_h, every member) is **{c.family_verdict}**{margin}. K_h = "
+            f"{fd.gain_scale:g} x the nominal design's K_h ({', '.join(f'{k:.6g}' for k in fd.nominal_k_h)}): c = 1 "
+            f"first, then up to {fd.bisection_steps} bisection steps, keeping the largest c proved ({tried}). "
+            f"**Sampled:** omega_h minimizes the worst-case settling over {sp['members']} members ({what}) on the "
+            f"nominal design's sweep; a point where a member does not settle is rejected. Every member was then "
+            f"simulated with the delivered controller (`higs_cli.simulate`, {st['engine']} engine at "
+            f"{st['sample_rate_hz']:g} Hz, delay {st['delay_samples']} samples, the design's {st['scenario']['kind']} "
+            f"scenario): worst-output settling {stats}"
+            + (f", {sp['not_settled']} not settled" if sp["not_settled"] else "")
+            + f". Worst member: {md_text(w.label)}" + (f" (scales [a, b, g] per mode {w.params})" if w.params else "")
+            + f", settling {_ms(w.worst_settling_s, w.worst_settling_s is not None)}, written as worst_member.yaml "
+            "(`higs simulate worst_member.yaml --controller CTRL` repeats it).")
 
 
 def narrative(plant: Any, result: Any, comparison: Any | None) -> list[tuple[str, str]]:
@@ -181,6 +269,9 @@ def narrative(plant: Any, result: Any, comparison: Any | None) -> list[tuple[str
                f"then refined around the best point. Rejected: "
                f"{', '.join(f'{n} {r}' for r, n in rej.items()) or 'none'}. The delivered "
                f"omega_h = {', '.join(f'{w:.5g}' for w in c.omega_h)} rad/s ({rel} x resonance).")
+        if sw.context.get("family_members"):
+            txt += (f" Robust design: every point was simulated for each of the {sw.context['family_members']} members "
+                    "and scored by the worst of them (section Family).")
         for r, v in sw.robustness.items():
             worst = v.get("worst_score")
             val = _ms(worst) if (sw.metric == "settling" and worst is not None) else \
@@ -250,6 +341,8 @@ def narrative(plant: Any, result: Any, comparison: Any | None) -> list[tuple[str
                     f"there; the HIGS sector bounds its gain by k_max, and k_max sup sigma_max(G(jw)) over each band "
                     f"is {'below' if ok else 'NOT below'} one ({NOTE}). "
                     + " ".join(f"{t[:1].upper()}{t[1:]}." for t in lines)))
+    if getattr(result, "family", None) is not None:
+        out.append(("Family (robust design)", family_text(result)))
     if result.warnings:
         out.append(("Warnings", "\n".join(f"- {w}" for w in result.warnings)))
     if result.notes:
@@ -270,7 +363,8 @@ def _table(comparison: Any) -> list[list[str]]:
 
 
 def write_report(out_dir: str | Path, plant: Any, result: Any, options: Any, comparison: Any | None) -> list[Path]:
-    """Write sweep.png, response.png, report.md, report.html and design.json into ``out_dir``.
+    """Write sweep.png, response.png, report.md, report.html and design.json into ``out_dir`` (robust design:
+    also family.png and worst_member.yaml).
 
     report.md / report.html: the same two names every command's --report folder uses.
     """
@@ -285,6 +379,15 @@ def write_report(out_dir: str | Path, plant: Any, result: Any, options: Any, com
     if comparison is not None:
         written.append(save_figure(response_figure(comparison, names), out / "response.png", dpi=110))
         images.append(("response.png", f"{comparison.scenario.kind} response: open loop, design, reference"))
+    fd = getattr(result, "family", None)
+    if fd is not None and fd.worst_run is not None:
+        from higs_cli.io.atomic import write_text
+
+        written.append(save_figure(family_figure(result, names), out / "family.png", dpi=110))
+        images.append(("family.png", "Worst member against the nominal plant, and the settling of every member"))
+        written.append(write_text(out / "worst_member.yaml", plant_yaml(
+            fd.worst_plant, f"worst member ({fd.worst_member.label}) of the family of {fd.family} with the robust "
+            f"design's controller: worst-output settling {_ms(fd.worst_settling_s, fd.worst_settling_s is not None)}")))
     paras = narrative(plant, result, comparison)
     c = result.controller
     md = [f"# HIGS design for {md_text(plant.name)}", "", f"**{md_text(result.headline)}**", "",

@@ -55,6 +55,16 @@ def _dc_gain_or_refuse(ss, name: str) -> np.ndarray:
     return G0
 
 
+def lmi_dc_gain(plant: Plant, certify_result: Any) -> np.ndarray:
+    """G(0) as the K_h LMI uses it: certify's (the FRD estimate without a model), else the model's (real, 2-D)."""
+    G0 = certify_result.dc_gain
+    if G0 is None:
+        if plant.ss is None:
+            raise NegativeResult(f"{plant.name}: no DC gain known (FRD without low-frequency data)")
+        G0 = _dc_gain_or_refuse(plant.ss, plant.name)
+    return np.atleast_2d(np.real(np.asarray(G0)).astype(float))
+
+
 NEARBY_WARNING = ("certify: NI only within the printed precision; the NI theorem's guarantee holds for the nearby "
                   "NI plant found inside the precision box")
 
@@ -245,15 +255,10 @@ def design_controller(plant: Plant, options: DesignOptions, *, certify_result: A
         warnings.append("FRD-only plant: no stability theorem applies to measured data alone; the design below "
                         "is a describing-function argument on the data (higs fit gives a model with a guarantee)")
     notes: list[str] = []
-    G0 = certify_result.dc_gain
-    if G0 is None:
-        if plant.ss is None:
-            raise NegativeResult(f"{plant.name}: no DC gain known (FRD without low-frequency data)")
-        G0 = _dc_gain_or_refuse(plant.ss, plant.name)
+    G0 = lmi_dc_gain(plant, certify_result)
     if plant.ss is None:
         notes.append("G(0) from certify's FRD estimate (lowest measured frequency): the LMI is only as good as "
                      "the data's low-frequency end")
-    G0 = np.atleast_2d(np.real(np.asarray(G0)).astype(float))
     nearby = getattr(certify_result, "nearby", None)
     nearby_G0 = _dc_gain_or_refuse(nearby, f"{plant.name} (nearby NI plant)") \
         if (guarantee == Guarantee.NEARBY_PLANT and nearby is not None) else None
@@ -321,7 +326,7 @@ def design_controller(plant: Plant, options: DesignOptions, *, certify_result: A
             raise NegativeResult(f"{plant.name}: D != 0 (feedthrough): the time-domain omega_h sweep needs a "
                                  "strictly proper plant (D = 0); give omega_h explicitly or remove D. K_h from the "
                                  f"LMI would be {', '.join(f'{k:.4g}' for k in np.atleast_1d(lmi.k_h))}")
-        sweep = _time_domain_sweep(plant, ctype, lmi, G0, options, scenario, implementation, progress,
+        sweep = time_domain_sweep(plant, ctype, lmi, G0, options, scenario, implementation, progress,
                                    simulate_batch, before_sweep)
         if certified_synthesis and options.adapt_scenario and not _sweep_beats_open_loop(sweep):
             # inside the certified set the HIGS may add little damping: on a pulse whose half period is
@@ -333,7 +338,7 @@ def design_controller(plant: Plant, options: DesignOptions, *, certify_result: A
                 implementation = dataclasses.replace(implementation, delay_samples=implementation.delay)
                 _check_design_budget(plant, ctype, options, scenario, implementation)
                 notes.append(note)
-                sweep = _time_domain_sweep(plant, ctype, lmi, G0, options, scenario, implementation, progress,
+                sweep = time_domain_sweep(plant, ctype, lmi, G0, options, scenario, implementation, progress,
                                            simulate_batch, None)
         if sweep.chosen is None:
             counts = ", ".join(f"{n} {r}" for r, n in sweep.rejected_counts().items())
@@ -485,10 +490,16 @@ def deliver(plant: Plant, ctrl: Controller, scenario: Any, lmi: LmiResult, optio
                      lmi_margin=lmi.margin, dc_gain_increase=lmi.dc_gain_increase, run=run)
 
 
-def _time_domain_sweep(plant: Plant, ctype: str, lmi: LmiResult, G0: np.ndarray, options: DesignOptions,
+def time_domain_sweep(plant: Plant, ctype: str, lmi: LmiResult, G0: np.ndarray, options: DesignOptions,
                        scenario: Any, implementation: Implementation, progress: Progress | None,
                        simulate_batch: Callable | None, before_sweep: Callable[[], None] | None = None
                        ) -> SweepOutcome:
+    """The omega_h sweep of a design (grid around k_h times each first resonance, refinement, robustness).
+
+    ``simulate_batch`` replaces the batch kernel on ``plant`` (tests; the robust design passes the
+    worst case over a family's members, :mod:`higs_cli.synthesis.family_design`). With
+    ``options.gains_fixed`` only omega_h is swept, at ``lmi.k_h``.
+    """
     ss = plant.ss
     assert ss is not None
     ref = first_resonance(ss)

@@ -181,6 +181,7 @@ class DesignResult(Display):
     small_gain: tuple[SmallGainBand, ...] = ()   # one per certify violation band (heuristic)
     loop_check: LoopCheck | None = None          # the loop certificate of the delivered controller
     delivered: Delivered | None = None
+    family: Any = None               # robust design: a FamilyDesign (higs_cli.synthesis.family_design)
 
     @property
     def guarantee_text(self) -> str:
@@ -239,6 +240,7 @@ class DesignResult(Display):
             "frd_tuning": self.frd_tuning.to_dict() if hasattr(self.frd_tuning, "to_dict") else self.frd_tuning,
             "warnings": list(self.warnings), "notes": list(self.notes), "timings_s": dict(self.timings_s),
             "small_gain": {"note": SMALL_GAIN_NOTE, "bands": [b.to_dict() for b in self.small_gain]},
+            "family": None if self.family is None else self.family.to_dict(),
         }
 
 
@@ -282,6 +284,11 @@ def controller_yaml(result: DesignResult, *, tool_version: str = "") -> str:
         design["worst_settling_s"] = _opt_num(d.worst_settling_s)
         design["open_loop_worst_settling_s"] = _opt_num(d.open_loop_worst_settling_s)
         design["scenario"] = d.scenario.to_dict()
+    fd = result.family
+    if fd is not None:  # robust design: the family certificate and the sampled worst case of this controller
+        design["family"] = {"family_verdict": str(fd.certificate.family_verdict), "gain_scale": _num(fd.gain_scale),
+                            "worst_settling_s": _opt_num(fd.worst_settling_s), "worst_member": fd.worst_member.label,
+                            "members_simulated": len(fd.members)}
     if d is not None:
         design["sample_rate_source"] = d.sample_rate_source
     data: dict[str, Any] = {

@@ -22,6 +22,13 @@ open loop, else nothing is delivered; refused when no certificate exists, unless
 stability guarantee"). FRD-only plants: omega_h from the describing-function closed loop on the
 data, no stability claim (--fit designs on a fitted NI model instead).
 
+--family (a plant file with a family: block, docs/families.md): robust design. K_h is the nominal
+design's, scaled by c in (0, 1] (c = 1, else bisection) until the family loop certificate holds
+(continuous loop, every omega_h, every member: rigorous); omega_h minimizes the worst-case settling
+over the members simulated (the nominal plant, the corners, 16 members drawn with seed 0: sampled).
+The report adds the spread of settling times, the worst member's response next to the nominal one,
+and worst_member.yaml (that member as a plant file, for `higs simulate`).
+
 K_h: largest diagonal gains with K_h^-1 - sym G(0) >= MARGIN I and a DC-gain increase
 1/(1 - lambda_max(K^1/2 G0 K^1/2)) <= X (convex SDP, Clarabel, checked independently after the
 solve). Without --objective/--gain-fraction the gains are equal (max-min direction) and their
@@ -110,6 +117,8 @@ def register(app: typer.Typer) -> None:
         quiet: bool = typer.Option(False, "--quiet", "-q", help="Print only the result line (no progress, tables, notes)."),
         fit: bool = typer.Option(False, "--fit", help="Fit an NI model to the plant's FRD data (as higs fit) and design "
                                  "on it: the guarantee is for the model; the loop on the data is reported next to it."),
+        family: bool = typer.Option(False, "--family", help="Robust design for the plant file's family: block: the family "
+                                    "loop certificate holds, the worst-case settling over the members simulated is smallest."),
     ) -> None:
         import math
 
@@ -148,6 +157,9 @@ def register(app: typer.Typer) -> None:
         err = stderr_console()
         fit_design = None
         progress = _progress(err, quiet)
+        if fit and family:
+            raise InputError("command line", "--family", "robust design does not combine with --fit (a family needs "
+                             "a state-space model of the nominal plant)")
         if fit:
             from dataclasses import replace as _replace
 
@@ -161,7 +173,9 @@ def register(app: typer.Typer) -> None:
 
             if progress is not None:
                 progress(0, 0, "certify + K_h LMI")
-            result = design(plant, opts, progress=progress)
+            # robust design: the family of the plant file (its nominal is the plant loaded above)
+            result = design(plant_file, opts, family=True, progress=progress) if family else \
+                design(plant, opts, progress=progress)
         if progress is not None:
             progress(0, 0, "")  # the end: a live bar closes
         comparison = None
@@ -259,6 +273,10 @@ def result_line(result, out) -> str:
         perf = f"; settling {_settling(d.worst_settling_s)} (open loop {_settling(d.open_loop_worst_settling_s)})"
     elif d is not None and d.outputs:
         perf = f"; DF peak reduction {min(r['reduction_db'] for r in d.outputs):.2f} dB (worst channel)"
+    fd = result.family
+    if fd is not None:
+        perf += (f"; family {fd.certificate.family_verdict}, worst-case settling {_settling(fd.worst_settling_s)} over "
+                 f"{len(fd.members)} members")
     rate = " [stand-in sample rate]" if d is not None and d.sample_rate_source == "stand-in" else ""
     return (f"{result.plant}: {c.type} k_h=[{', '.join(f'{k:.6g}' for k in c.k_h)}] "
             f"omega_h=[{', '.join(f'{w:.6g}' for w in c.omega_h)}] rad/s; {what} {model}".rstrip()
@@ -364,6 +382,8 @@ def _summary(result, comparison, out, report) -> None:
         con.print(f"[dim]note: {NOTE}[/]")
     for n in result.notes:
         con.print(f"[dim]note: {esc(n)}[/]")
+    if result.family is not None:
+        _family_summary(con, result.family)
     if comparison is not None:
         from higs_cli.numbers import num
 
@@ -392,3 +412,19 @@ def _summary(result, comparison, out, report) -> None:
         con.print(f"controller file: {esc(out)}")
     if report is not None:
         con.print(f"report: {esc(report)}/report.html, {esc(report)}/report.md")
+
+
+def _family_summary(con, fd) -> None:
+    """The robust design's lines: the family certificate of the delivered K_h, the settling spread, the worst member."""
+    c = fd.certificate
+    margin = "" if c.margin_lower_bound is None else f", margin lower bound {c.margin_lower_bound:.4g}"
+    con.print(f"family {esc(fd.family)}: loop certificate of the delivered K_h (continuous, every omega_h) "
+              f"[bold]{c.family_verdict}[/]{margin}; K_h = {fd.gain_scale:g} x the nominal design's")
+    sp = fd.spread
+    stats = "" if "max_s" not in sp else (f"min {_settling(sp['min_s'])}, median {_settling(sp['median_s'])}, "
+                                          f"max {_settling(sp['max_s'])}")
+    con.print(f"settling over {sp['members']} members simulated: {stats}"
+              + (f" ({sp['not_settled']} not settled)" if sp["not_settled"] else ""))
+    w = fd.worst_member
+    con.print(f"worst member: {esc(w.label)}" + (f" (scales {esc(str(w.params))})" if w.params is not None else "")
+              + f", settling {_settling(w.worst_settling_s)}")
