@@ -3,8 +3,9 @@
 K_h: the nominal design's K_h (:func:`higs_cli.synthesis.core.design_controller` on the nominal plant),
 scaled by ``c`` in (0, 1] until the family loop certificate (:func:`higs_cli.family.certify_family_loop`:
 the continuous loop, every omega_h, every member) holds: ``c = 1`` first, then :data:`BISECTION_STEPS`
-bisection steps on (0, 1), keeping the largest ``c`` proved (undecided counts as not proved). No ``c``
-proved: nothing is delivered.
+bisection steps on (0, 1), keeping the largest ``c`` proved (undecided, past the certificate's own evaluation
+budget at c = 1 and :data:`BISECTION_BUDGET` below, counts as not proved). No ``c`` proved:
+nothing is delivered.
 
 omega_h: the nominal design's sweep (its grid rule around k_h times the first resonances, refinement
 and sensitivity runs, scenario, sample rate, delay and batch kernel) at the scaled K_h, each point scored
@@ -42,10 +43,12 @@ BISECTION_STEPS = 6     # c resolved to 1/64 of (0, 1]: at most 7 family certifi
 CORNER_LIMIT = 256      # corners of the box simulated (all of them up to 8 varied parameters)
 DRAWS = 16              # members drawn at random from the box
 SEED = 0
-# interval evaluations per multiplier pair in each family certificate of the bisection: near the largest
-# certified scale the bound subdivides without end, and its memory grows with the evaluations (about
-# 60 bytes each: 2e6 stays near 0.2 GB); past the budget the scale counts as not proved
-CERT_BUDGET = 2e6
+# Interval evaluations per multiplier pair of each family certificate. c = 1 (the nominal K_h) gets the
+# certificate's own budget, as `higs certify --family --controller`: a K_h that command certifies is never
+# scaled down (the MEMS family needs about 1.5e8). The bisection's scales get a smaller one: near the
+# largest certified scale the bound subdivides without end and its memory grows with the evaluations
+# (spillover_hf +-5 %, c = 0.875: about 1.1 GB at 1e7, 60 bytes each); past it a scale counts as not proved.
+BISECTION_BUDGET = 2e6
 
 
 @dataclass(frozen=True)
@@ -169,10 +172,12 @@ def family_members(fam: Family, draws: int, seed: int) -> tuple[list[tuple[str, 
     return out, len(cs)
 
 
-def _certify_gains(fam: Family, ctype: str, k_h) -> FamilyResult:
-    """The family loop certificate of the gains ``k_h`` (it holds for every omega_h: a placeholder is given)."""
+def _certify_gains(fam: Family, ctype: str, k_h, budget: float | None) -> FamilyResult:
+    """The family loop certificate of the gains ``k_h`` (it holds for every omega_h: a placeholder is given);
+    ``budget`` None: the certificate's own."""
     probe = Controller(type=ctype, k_h=tuple(float(k) for k in k_h), omega_h=(1.0,) * len(k_h))
-    return certify_family_loop(fam, probe, interval_scale=False, budget=CERT_BUDGET)
+    extra = {} if budget is None else {"budget": budget}
+    return certify_family_loop(fam, probe, interval_scale=False, **extra)
 
 
 def family_gain_scale(fam: Family, ctype: str, gains_at) -> tuple[float, FamilyResult, list[tuple[float, str]]]:
@@ -184,14 +189,14 @@ def family_gain_scale(fam: Family, ctype: str, gains_at) -> tuple[float, FamilyR
         No ``c`` tried is certified.
     """
     tried = []
-    res = _certify_gains(fam, ctype, gains_at(1.0))
+    res = _certify_gains(fam, ctype, gains_at(1.0), None)
     tried.append((1.0, str(res.family_verdict)))
     if res.family_verdict == FamilyVerdict.CERTIFIED:
         return 1.0, res, tried
     lo, hi, best = 0.0, 1.0, None
     for _ in range(BISECTION_STEPS):
         mid = 0.5 * (lo + hi)
-        r = _certify_gains(fam, ctype, gains_at(mid))
+        r = _certify_gains(fam, ctype, gains_at(mid), BISECTION_BUDGET)
         tried.append((mid, str(r.family_verdict)))
         if r.family_verdict == FamilyVerdict.CERTIFIED:
             lo, best = mid, r
@@ -281,7 +286,7 @@ def design_for_family(fam: Family, options: DesignOptions, *, certify_result: An
     lmi = lmi_at(c)
     scenario, implementation = nominal.scenario, nominal.controller.implementation
     members, n_corners = family_members(fam, draws, seed)
-    fixed = dataclasses.replace(options, gain_fraction=lmi.gain_fraction, objective=options.objective)
+    fixed = dataclasses.replace(options, gain_fraction=lmi.gain_fraction)  # K_h fixed: only omega_h is swept
     t0 = time.perf_counter()
     sweep: SweepOutcome | None = None
     warnings: list[str] = []
@@ -321,7 +326,7 @@ def design_for_family(fam: Family, options: DesignOptions, *, certify_result: An
         raise RuntimeError(f"robust design: delivered implementation {ctrl.implementation} is not the sweep's "
                            f"{implementation}")
     if tuple(ctrl.k_h) != tuple(lmi.k_h):  # the LMI re-solved: certify the gains actually delivered
-        cert = _certify_gains(fam, ctype, ctrl.k_h)
+        cert = _certify_gains(fam, ctype, ctrl.k_h, None if c == 1.0 else BISECTION_BUDGET)
         tried.append((c, str(cert.family_verdict)))
         if cert.family_verdict != FamilyVerdict.CERTIFIED:
             raise NegativeResult(f"{fam.name}: the delivered K_h did not certify for the family again ({cert.reason})")

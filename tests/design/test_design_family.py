@@ -138,7 +138,7 @@ def test_bisection_finds_the_largest_dyadic_scale(monkeypatch):
     limit = 0.7  # a certificate that holds for k_h <= 0.7: after 6 steps c = floor(0.7 * 64) / 64
     fake = type("F", (), {"name": "f"})()
 
-    def certify(_fam, _ctype, k):
+    def certify(_fam, _ctype, k, _budget):
         ok = float(k[0]) <= limit
         return type("R", (), {"family_verdict": FamilyVerdict.CERTIFIED if ok else FamilyVerdict.NOT_CERTIFIED,
                               "reason": ""})()
