@@ -172,7 +172,19 @@ def family_figure(result: Any, names: tuple[str, ...]):
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
     title(ax, f"settling over the {len(vals)} members simulated", fontsize=9)
-    axes[p][1].axis("off")
+    ax = axes[p][1]
+    settled = [v * 1e3 for v in vals if v is not None]
+    if settled:
+        ax.hist(settled, bins=min(20, max(5, len(settled) // 3)), color="tab:blue", alpha=0.7)
+        ax.axvline(vals[0] * 1e3 if vals[0] is not None else top * 1e3, color="k", ls=":", label="nominal plant")
+        if fd.worst_settling_s is not None:
+            ax.axvline(fd.worst_settling_s * 1e3, color="tab:red", ls="--", label="worst")
+        ax.legend(fontsize=8)
+    ax.set_xlabel("worst-output settling [ms]")
+    ax.set_ylabel("members")
+    ax.grid(True, alpha=0.3)
+    title(ax, "spread of the settling times" + (f" ({len(vals) - len(settled)} not settled)"
+                                                if len(settled) < len(vals) else ""), fontsize=9)
     suptitle(fig, f"robust design for the family of {fd.family}: delivered controller")
     return fig
 
