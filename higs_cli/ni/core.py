@@ -130,8 +130,30 @@ def one_blas_thread():
     return threadpool_limits(limits=1, user_api="blas")
 
 
-def certify_ss(ss: StateSpace, *, want_lmi: bool = True) -> dict:
-    """The model part of :func:`certify` (no precision, no data): checks, bands, certificate."""
+def frequency_candidates(ss: StateSpace, co, structured: bool | None = None) -> tuple[np.ndarray, str]:
+    """(positive w where lambda_min(j(G - G*)) may change sign, how they were found).
+
+    From the modal partial fractions (:mod:`higs_cli.ni.structured`: O(n m^2) per frequency, no 2n
+    eigenvalue problem) when A has a well-conditioned modal basis, else (or with ``structured=False``)
+    from the even pencil (:func:`higs_cli.ni.bands.pencil_candidates`, one QZ of size 2n + m).
+    """
+    if not ss.n_states:
+        return np.empty(0), "no"
+    if structured is not False:
+        from higs_cli.ni.structured import structured_candidates
+
+        found, why = structured_candidates(ss, co)
+        if found is not None:
+            return found, "modal-covering"
+        return pencil_candidates(ss, co.T, co.Tinv), f"even-pencil (no modal covering: {why})"
+    return pencil_candidates(ss, co.T, co.Tinv), "even-pencil"
+
+
+def certify_ss(ss: StateSpace, *, want_lmi: bool = True, structured: bool | None = None) -> dict:
+    """The model part of :func:`certify` (no precision, no data): checks, bands, certificate.
+
+    ``structured`` chooses how the frequency test finds its candidates (:func:`frequency_candidates`):
+    None (the default) uses the modal structure where there is one, False always the even pencil."""
     from higs_cli.ni.lmi import certify_lmi
 
     tm: dict[str, float] = {}
@@ -140,7 +162,7 @@ def certify_ss(ss: StateSpace, *, want_lmi: bool = True) -> dict:
     st = structural_checks(ss, co.T, co.Tinv, co.blocks)
     tm["structural"] = time.perf_counter() - t
     t = time.perf_counter()
-    cands = pencil_candidates(ss, co.T, co.Tinv) if ss.n_states else np.empty(0)
+    cands, how = frequency_candidates(ss, co, structured)
     # evaluate G(jw) in the well-conditioned coordinates: the round-off level (and the error of
     # a backward-stable solve) then scales with max|lambda|, not with a badly scaled ||A||
     Am, Bm, Cm = co.transform(ss.A, ss.B, ss.C)
@@ -168,7 +190,7 @@ def certify_ss(ss: StateSpace, *, want_lmi: bool = True) -> dict:
     ncross = len(scan.crossings) if scan else 0
     checks.append(Check("j(G - G*) >= 0 for all w > 0", not bands,
                         min((b.worst for b in bands), default=None),
-                        f"{cands.size} even-pencil candidate(s), {ncross} confirmed sign change(s) "
+                        f"{cands.size} {how} candidate(s), {ncross} confirmed sign change(s) "
                         f"(brentq-refined), {scan.evaluations if scan else 0} evaluations of lambda_min"))
     structural_ok = all(c.passed for c in st.checks if c.name not in ("minimal", "det A != 0"))
     is_ni = bool(st.stable and structural_ok and not bands)
