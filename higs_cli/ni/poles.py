@@ -19,7 +19,7 @@ T11 - centre I. Classification of a cluster:
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -56,6 +56,9 @@ class PoleSet:
     d: np.ndarray  # x = diag(d) x_b
     VL: np.ndarray | None = None  # left / right unit eigenvectors of Ab (columns, as eig gives them)
     VR: np.ndarray | None = None
+    # the complex Schur form of Ab, computed once on first use (:func:`schur_cluster`) and reordered
+    # for every cluster: O(n^2) per cluster instead of a new O(n^3) Schur decomposition
+    schur: dict = field(default_factory=dict, compare=False, repr=False)
 
     def of(self, kind: str) -> list[PoleCluster]:
         return [c for c in self.clusters if c.classification == kind]
@@ -96,25 +99,33 @@ def _groups(lam: np.ndarray, r: np.ndarray) -> list[list[int]]:
     return list(g.values())
 
 
-def schur_cluster(Ab: np.ndarray, lam: np.ndarray, members: list[int]):
+def schur_cluster(Ab: np.ndarray, lam: np.ndarray, members: list[int], cache: dict | None = None):
     """(T11, Z1, L, ||P||) of the invariant subspace of the ``members`` eigenvalues, or None.
 
-    P = Z1 L is the spectral projector (L = Z1^H - X Z2^H, X from the Sylvester equation)."""
-    from scipy.linalg import schur, solve_sylvester
+    P = Z1 L is the spectral projector (L = Z1^H - X Z2^H, X from the Sylvester equation
+    T11 X - X T22 = -T12). The complex Schur form of Ab is computed once (kept in ``cache``, a
+    :class:`PoleSet`'s) and reordered for each cluster by LAPACK's ztrsen (the selected eigenvalues
+    moved to the top by unitary swaps); X comes from the triangular Sylvester solver ztrsyl."""
+    from scipy.linalg import lapack, schur
 
     n, k = Ab.shape[0], len(members)
     sel = np.zeros(n, bool)
     sel[members] = True
-
-    def pick(x):
-        return bool(sel[int(np.argmin(np.abs(lam - x)))])
-
-    T, Z, sdim = schur(Ab.astype(complex), output="complex", sort=pick)
-    if sdim != k:
+    cache = {} if cache is None else cache
+    if "TZ" not in cache:
+        cache["TZ"] = schur(Ab.astype(complex), output="complex")
+    T0, Z0 = cache["TZ"]
+    # each diagonal entry of the Schur form is the computed eigenvalue nearest to it
+    pick = sel[np.argmin(np.abs(np.diag(T0)[:, None] - lam[None, :]), axis=1)].astype(np.int32)
+    T, Z, _, sdim, _, _, info = lapack.ztrsen(pick, T0, Z0, job="N")
+    if info != 0 or sdim != k:
         return None
     T11, T12, T22 = T[:k, :k], T[:k, k:], T[k:, k:]
     if k < n:
-        X = solve_sylvester(T11, -T22, -T12)
+        X, scale, info = lapack.ztrsyl(T11, T22, -T12, isgn=-1)
+        if info < 0 or not (scale > 0) or not np.all(np.isfinite(X)):
+            return None
+        X = X / scale
         L = Z[:, :k].conj().T - X @ Z[:, k:].conj().T
         pn = float(np.sqrt(1.0 + np.linalg.norm(X, 2) ** 2))
     else:
@@ -139,7 +150,7 @@ def cluster_projector(ps: PoleSet, members: list[int]):
             Z1 = (v / nv)[:, None]
             L = (nv / s) * w.conj()[None, :]
             return np.array([[ps.poles[i]]], complex), Z1, L, float(nv * nw / abs(s))
-    return schur_cluster(ps.Ab, ps.poles, list(members))
+    return schur_cluster(ps.Ab, ps.poles, list(members), ps.schur)
 
 
 def _jordan_index(N: np.ndarray, tol: float) -> int:
@@ -176,13 +187,23 @@ def classify_poles(A: np.ndarray) -> PoleSet:
     nA = max(np.linalg.norm(Ab, 2), 1e-300)
     s = np.abs(np.sum(VL.conj() * VR, axis=0))
     s = np.maximum(s, 1e-300)
-    comp = np.einsum("ij,ik,kj->j", np.abs(VL), np.abs(Ab), np.abs(VR))
+    # comp_j = |y_j|^T |A| |x_j|, as one product |A| |VR| (the triple-index einsum was O(n^3) without BLAS);
+    # a mostly-zero A (block diagonal, modal) as a sparse product: O(nnz n)
+    aA = np.abs(Ab)
+    if np.count_nonzero(aA) <= 0.1 * n * n:
+        from scipy.sparse import csr_matrix
+
+        AX = csr_matrix(aA) @ np.abs(VR)
+    else:
+        AX = aA @ np.abs(VR)
+    comp = np.sum(np.abs(VL) * AX, axis=0)
     r = SAFETY * _EPS * (comp + n * nA) / s
     # a defective (Jordan-2) eigenvalue has no first-order condition: round-off eps splits it by
     # ~sqrt(eps) ||A||, which is then its radius (longer chains split further and are caught below)
     r = np.minimum(r, nA * np.sqrt(SAFETY * _EPS * n))
     clusters: list[PoleCluster] = []
     radius = r.copy()
+    cache: dict = {}
     for g in _groups(lam, r):
         if len(g) == 1:
             i = g[0]
@@ -190,16 +211,16 @@ def classify_poles(A: np.ndarray) -> PoleSet:
                                         "first-order componentwise eigenvalue condition"))
             continue
         others = np.delete(np.abs(lam), g)
-        clusters.append(_cluster(Ab, lam, g, r, nA, float(others.max()) if others.size else nA))
+        clusters.append(_cluster(Ab, lam, g, r, nA, float(others.max()) if others.size else nA, cache))
         for i in g:
             radius[i] = max(clusters[-1].radius, clusters[-1].spread)
     clusters.sort(key=lambda c: (abs(c.center), c.center.imag))
-    return PoleSet(lam, radius, tuple(clusters), Ab, d, VL, VR)
+    return PoleSet(lam, radius, tuple(clusters), Ab, d, VL, VR, cache)
 
 
-def _cluster(Ab, lam, g, r, nA, scale) -> PoleCluster:
+def _cluster(Ab, lam, g, r, nA, scale, cache=None) -> PoleCluster:
     k = len(g)
-    res = schur_cluster(Ab, lam, g)
+    res = schur_cluster(Ab, lam, g, cache)
     spread0 = float(np.max(np.abs(lam[g] - lam[g].mean())))
     if res is None:
         return PoleCluster(complex(lam[g].mean()), tuple(g), float(np.max(r[g])), PoleClass.UNDECIDED,

@@ -240,7 +240,7 @@ def _hidden_modes_connected(ps: PoleSet, B: np.ndarray, C: np.ndarray,
             # (observable); the pair's level uses its own gap to the remaining poles
             j = int(np.argmin(np.abs(ps.poles - c.center) + np.where(np.arange(n) == c.members[0], np.inf, 0.0)))
             pair = [c.members[0], j]
-            res2 = schur_cluster(ps.Ab, ps.poles, pair)
+            res2 = schur_cluster(ps.Ab, ps.poles, pair, ps.schur)
             rest = np.delete(ps.poles, pair)
             if res2 is not None:
                 _, Z2, L2, pn2 = res2

@@ -48,7 +48,7 @@ _EPS = np.finfo(float).eps
 
 RTOL = 1e-10  # an interval narrower than this (relative) that is not cleared gives a candidate
 FLAT_WIDTH = 1e-6  # a within-round-off interval wider than this (relative) gives none
-MAX_EVALUATIONS = 400_000  # beyond this many the covering gives up (the caller falls back to the pencil)
+MAX_EVALUATIONS = 10_000  # beyond this many the covering gives up (the pencil is used); real models need < 1000
 MAX_LEVELS = 80
 # the covered range starts as the scan's test grid (1e-3 x the smallest pole to 1e3 x the largest) and
 # is widened a decade at a time until the expansion at 0 (at infinity) shows that lambda_min keeps its
