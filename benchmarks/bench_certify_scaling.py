@@ -1,8 +1,10 @@
 """Scaling of `higs certify`: modal and dense plants, and the real models (a script, not a test).
 
-Each row runs in its own process (so the peak RSS is that row's): build the plant, certify it, and time
-numpy's eigenvalues of one dense random matrix of the same size in the same process (the yardstick:
-machine speed and load drifts cancel in the ratio). Plants:
+Each row runs in its own process (so the peak RSS is that row's): build the plant, certify an 80-state
+plant once (imports and numba cache loads, not timed), certify the plant, and time numpy's
+eigenvalues of one dense random matrix of the same size in the same process, before and after (the
+yardstick, the smaller of the two: machine speed and load drifts cancel in the ratio), with one BLAS
+thread as certify runs (``ratio``) and with numpy's default threads (``ratio_mt``). Plants:
 
 - ``modal``: a random collocated modal plant (``random_collocated_modal``, modes 10 rad/s .. 10 krad/s,
   zeta 1e-3 .. 0.05), A block diagonal (one 2x2 block per mode): the structured frequency test uses
@@ -65,31 +67,49 @@ def _plant(kind: str, n: int, seed: int, real_dir: Path):
     return Plant(name=f"{kind}_{n}", ss=ss)
 
 
+def _yardstick(M: np.ndarray) -> tuple[float, float]:
+    """(seconds for np.linalg.eigvals(M) with one BLAS thread, as certify runs; with numpy's default threads)."""
+    from higs_cli.ni.core import one_blas_thread
+
+    out = []
+    for limit in (True, False):
+        t = time.perf_counter()
+        if limit:
+            with one_blas_thread():
+                np.linalg.eigvals(M)
+        else:
+            np.linalg.eigvals(M)
+        out.append(time.perf_counter() - t)
+    return out[0], out[1]
+
+
 def child(kind: str, n: int, seed: int, real_dir: Path) -> dict:
     warnings.filterwarnings("ignore")
+    from higs_cli.lti.models import random_collocated_modal
     from higs_cli.ni import certify
+    from higs_cli.plant import Plant
 
     t = time.perf_counter()
     plant = _plant(kind, n, seed, real_dir)
     t_load = time.perf_counter() - t
+    # warm-up, not timed: imports (scipy, numba) and the kernel cache load of the frequency solves
+    certify(Plant(name="warm-up", ss=random_collocated_modal(np.random.default_rng(0), 40, 1)))
     n = plant.ss.n_states
     M = np.random.default_rng(seed).normal(size=(n, n))
-    t = time.perf_counter()
-    np.linalg.eigvals(M)
-    yard = time.perf_counter() - t
+    y1, ymt = _yardstick(M)
     t, c = time.perf_counter(), time.process_time()
     r = certify(plant)
     t_cert, c_cert = time.perf_counter() - t, time.process_time() - c
-    t = time.perf_counter()
-    np.linalg.eigvals(M)  # once more after certify: the smaller of the two is the yardstick
-    yard = min(yard, time.perf_counter() - t)
+    y1b, ymtb = _yardstick(M)  # once more after certify: the smaller of the two is the yardstick
+    y1, ymt = min(y1, y1b), min(ymt, ymtb)
     tm = r.timings_s
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # Linux: kB
     how = next((ch.detail.split(" candidate")[0].split(" ", 1)[1] for ch in r.checks if ch.name.startswith("j(G - G*)")),
                "")
     return {"kind": kind, "n": n, "m": plant.shape[1], "load_s": t_load, "structural_s": tm.get("structural", 0.0),
             "frequency_s": tm.get("frequency", 0.0), "lmi_s": tm.get("lmi", 0.0), "certify_s": t_cert,
-            "certify_cpu_s": c_cert, "yardstick_s": yard, "ratio": t_cert / yard, "peak_rss_mb": rss,
+            "certify_cpu_s": c_cert, "yardstick_s": y1, "ratio": t_cert / y1, "yardstick_mt_s": ymt,
+            "ratio_mt": t_cert / ymt, "peak_rss_mb": rss,
             "verdict": r.verdict, "candidates": how.split(" (")[0], "evidence": _evidence(r)}
 
 
@@ -119,7 +139,8 @@ def main() -> None:
     cpu = next((ln.split(":", 1)[1].strip() for ln in Path("/proc/cpuinfo").read_text().splitlines()
                 if ln.startswith("model name")), "?") if Path("/proc/cpuinfo").exists() else "?"
     print(f"# CPU: {cpu}, {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} at start")
-    cols = ["kind", "n", "m", "certify_s", "certify_cpu_s", "yardstick_s", "ratio", "peak_rss_mb", "structural_s",
+    cols = ["kind", "n", "m", "certify_s", "certify_cpu_s", "yardstick_s", "ratio", "yardstick_mt_s", "ratio_mt",
+            "peak_rss_mb", "structural_s",
             "frequency_s", "lmi_s", "verdict", "candidates", "evidence"]
     print("| " + " | ".join(cols) + " |")
     print("|" + "---|" * len(cols))

@@ -27,3 +27,42 @@ def block_indices(label: np.ndarray) -> list[np.ndarray]:
     order = np.argsort(label, kind="stable")
     cuts = np.flatnonzero(np.diff(label[order])) + 1
     return np.split(order, cuts)
+
+
+def _stacked_blocks(M: np.ndarray):
+    """The diagonal blocks of a square M that is block diagonal, stacked by size, or None."""
+    M = np.asarray(M)
+    if M.ndim != 2 or M.shape[0] != M.shape[1] or M.shape[0] < 2:
+        return None
+    ncomp, label = diagonal_blocks(M)
+    if ncomp <= 1:
+        return None
+    out = {}
+    for idx in block_indices(label):
+        out.setdefault(idx.size, []).append(idx)
+    return [M[np.stack(g)[:, :, None], np.stack(g)[:, None, :]] for g in out.values()]
+
+
+def singular_values(M: np.ndarray) -> np.ndarray:
+    """All singular values of M (unordered): block by block when M is block diagonal (the singular values
+    of a block-diagonal matrix are its blocks'), in O(sum of block sizes cubed) instead of O(n^3)."""
+    blocks = _stacked_blocks(M)
+    if blocks is None:
+        return np.linalg.svd(np.asarray(M), compute_uv=False)
+    return np.concatenate([np.linalg.svd(b, compute_uv=False).ravel() for b in blocks])
+
+
+def norm2(M: np.ndarray) -> float:
+    """The spectral norm ||M||_2 (0 for an empty M), block by block when M is block diagonal."""
+    M = np.asarray(M)
+    if M.size == 0:
+        return 0.0
+    return float(np.max(singular_values(M)))
+
+
+def cond2(M: np.ndarray) -> float:
+    """The 2-norm condition number sigma_max / sigma_min (inf when singular), block by block when M is
+    block diagonal."""
+    s = singular_values(M)
+    lo = float(np.min(s))
+    return float(np.max(s)) / lo if lo > 0 else np.inf

@@ -58,7 +58,13 @@ class Evaluator:
         if self._hess is None:
             from scipy.linalg import hessenberg
 
-            H, Q = hessenberg(np.asarray(self.ss.A, float), calc_q=True)
+            A = np.asarray(self.ss.A, float)
+            if not np.any(np.tril(A, -2)):
+                # already upper Hessenberg (e.g. a block-diagonal modal form with 1x1 and 2x2 blocks): the
+                # reduction would be H = A, Q = I exactly (every Householder vector is zero), at O(n^3) cost
+                H, Q = A.copy(), np.eye(self.n)
+            else:
+                H, Q = hessenberg(A, calc_q=True)
             self._hess = (H, Q, Q.T @ self.ss.B, self.ss.C @ Q, bool(np.array_equal(Q, np.eye(self.n))))
         return self._hess
 

@@ -70,7 +70,10 @@ def structural_checks(ss: StateSpace, T: np.ndarray, Tinv: np.ndarray, blocks=()
     A, B, C, D = ss.A, ss.B, ss.C, ss.D
     n = ss.n_states
     kappa = 100.0 * max(n, 1)
-    nA, nB, nC, nD = (max(np.linalg.norm(M, 2), 1e-300) if M.size else 1e-300 for M in (A, B, C, D))
+    from higs_cli.lti.structure import cond2, norm2
+
+    # spectral norms and cond(A) block by block when A is block diagonal (the same numbers, no n^3 SVD)
+    nA, nB, nC, nD = (max(norm2(M), 1e-300) if M.size else 1e-300 for M in (A, B, C, D))
     checks: list[Check] = []
     causes: list[str] = []
 
@@ -79,7 +82,7 @@ def structural_checks(ss: StateSpace, T: np.ndarray, Tinv: np.ndarray, blocks=()
     ax = axis_checks(A, B, C) if n else None
     poles = ax.poles.poles if ax is not None else np.empty(0, complex)
     Am, Bm, Cm = Tinv @ A @ T, Tinv @ B, C @ T
-    nAm = max(np.linalg.norm(Am, 2), 1e-300) if n else 1e-300
+    nAm = max(norm2(Am), 1e-300) if n else 1e-300
     is_origin = ax.is_origin if ax is not None else np.zeros(0, bool)
     stable = ax.stable if ax is not None else True
     hurwitz = ax.hurwitz if ax is not None else True
@@ -167,7 +170,7 @@ def structural_checks(ss: StateSpace, T: np.ndarray, Tinv: np.ndarray, blocks=()
         M1 = C @ Y2
         M1 = M1 + M1.T
         e1 = np.linalg.eigvalsh(M1) if skew_g0 <= tol_g0 else None
-        tol1 = kappa * _EPS * np.linalg.cond(A) ** 2 * nC * max(np.linalg.norm(Y2, 2), 1e-300)
+        tol1 = kappa * _EPS * cond2(A) ** 2 * nC * max(np.linalg.norm(Y2, 2), 1e-300)
         if e1 is not None:
             checks.append(Check("w -> 0: CA^-2B + (CA^-2B)^T >= 0", bool(e1[0] >= -tol1), float(e1[0]),
                                 "first-order term of j(G - G*) at low frequency (necessary)"))

@@ -22,16 +22,24 @@ NI_DEFINITION = ("frequency-domain NI of the transfer function G(s) = C (sI - A)
                  "mode is reported by the minimality check; the NI-lemma certificate needs a minimal realization")
 
 
-def _mode_signs(ss: StateSpace, poles: np.ndarray) -> list[tuple[float, float, float]]:
+def _mode_signs(ss: StateSpace, poles: np.ndarray, pf=None) -> list[tuple[float, float, float]]:
     """(frequency, sign measure, phase measure) per oscillatory mode.
 
     Residue R of the pole lambda = s + jw (w > 0): an NI mode has j R Hermitian PSD (for
     k / (s^2 + 2 z w s + w^2), j R = k / (2 w_d) > 0). ``sign`` = lambda_min(herm(jR)) / ||R||
     (near -1 for a wrong-sign mode), ``phase`` = ||skew part of jR|| / ||R|| (near 1 for a mode
-    rotated by 90 degrees, e.g. a velocity output).
+    rotated by 90 degrees, e.g. a velocity output). With the partial fractions ``pf`` of
+    :mod:`higs_cli.ni.structured` the residues are theirs (herm(jR) = S / 2, skew(jR) = j P / 2, each
+    R of rank one, so ||R||_2 = ||R||_F); else from an eigen-decomposition of A.
     """
     if ss.n_states == 0:
         return []
+    if pf is not None:
+        osc = pf.omega > 0
+        nr = np.maximum(pf.nR[osc], 1e-300)
+        sgn = np.linalg.eigvalsh(0.5 * pf.S[osc])[:, 0] / nr
+        ph = np.abs(np.linalg.eigvalsh(0.5 * pf.P[osc])).max(axis=1, initial=0.0) / nr
+        return [(float(abs(lam)), float(a), float(b)) for lam, a, b in zip(pf.lam[osc], sgn, ph)]
     try:
         lam, V = np.linalg.eig(ss.A)
         W = np.linalg.inv(V)
@@ -130,19 +138,22 @@ def one_blas_thread():
     return threadpool_limits(limits=1, user_api="blas")
 
 
-def frequency_candidates(ss: StateSpace, co, structured: bool | None = None) -> tuple[np.ndarray, str]:
+def frequency_candidates(ss: StateSpace, co, structured: bool | None = None, pf=None) -> tuple[np.ndarray, str]:
     """(positive w where lambda_min(j(G - G*)) may change sign, how they were found).
 
     From the modal partial fractions (:mod:`higs_cli.ni.structured`: O(n m^2) per frequency, no 2n
     eigenvalue problem) when A has a well-conditioned modal basis, else (or with ``structured=False``)
-    from the even pencil (:func:`higs_cli.ni.bands.pencil_candidates`, one QZ of size 2n + m).
+    from the even pencil (:func:`higs_cli.ni.bands.pencil_candidates`, one QZ of size 2n + m). ``pf``:
+    the plant's :func:`higs_cli.ni.structured.partial_fractions` (None: it has none).
     """
     if not ss.n_states:
         return np.empty(0), "no"
     if structured is not False:
-        from higs_cli.ni.structured import structured_candidates
+        from higs_cli.ni.structured import NO_STRUCTURE, covering_candidates
 
-        found, why = structured_candidates(ss, co)
+        if pf is None:
+            return pencil_candidates(ss, co.T, co.Tinv), f"even-pencil (no modal covering: {NO_STRUCTURE})"
+        found, why = covering_candidates(pf)
         if found is not None:
             return found, "modal-covering"
         return pencil_candidates(ss, co.T, co.Tinv), f"even-pencil (no modal covering: {why})"
@@ -162,7 +173,10 @@ def certify_ss(ss: StateSpace, *, want_lmi: bool = True, structured: bool | None
     st = structural_checks(ss, co.T, co.Tinv, co.blocks)
     tm["structural"] = time.perf_counter() - t
     t = time.perf_counter()
-    cands, how = frequency_candidates(ss, co, structured)
+    from higs_cli.ni.structured import partial_fractions
+
+    pf = partial_fractions(ss, co) if ss.n_states else None
+    cands, how = frequency_candidates(ss, co, structured, pf)
     # evaluate G(jw) in the well-conditioned coordinates: the round-off level (and the error of
     # a backward-stable solve) then scales with max|lambda|, not with a badly scaled ||A||
     Am, Bm, Cm = co.transform(ss.A, ss.B, ss.C)
@@ -175,7 +189,7 @@ def certify_ss(ss: StateSpace, *, want_lmi: bool = True, structured: bool | None
     markov = (10.0 * float(np.max(np.abs(st.poles))), st.markov_radii) if ss.n_states else None
     scan = (scan_bands(StateSpace(Am, Bm, Cm, ss.D), st.poles, cands, alt=ss, ends=ends, markov=markov, witness=True)
             if ss.n_states else None)
-    modes = _mode_signs(ss, st.poles)
+    modes = _mode_signs(ss, st.poles, pf)
     bands = []
     if scan is not None:
         for b in scan.bands:

@@ -89,10 +89,14 @@ def _groups(lam: np.ndarray, r: np.ndarray) -> list[list[int]]:
             i = parent[i]
         return i
 
-    for i in range(n):
-        for j in range(i + 1, n):
-            if abs(lam[i] - lam[j]) <= r[i] + r[j]:
-                parent[find(i)] = find(j)
+    # the overlapping pairs from one vectorized comparison (rows of at most 512 poles at a time), joined
+    # in the order of the former double loop (i ascending, then j): the same groups
+    for s0 in range(0, n, 512):
+        rows = np.arange(s0, min(s0 + 512, n))
+        hit = np.abs(lam[rows, None] - lam[None, :]) <= r[rows, None] + r[None, :]
+        hit &= np.arange(n)[None, :] > rows[:, None]
+        for i, j in zip(*np.nonzero(hit)):
+            parent[find(int(rows[i]))] = find(int(j))
     g: dict[int, list[int]] = {}
     for i in range(n):
         g.setdefault(find(i), []).append(i)
@@ -184,7 +188,9 @@ def classify_poles(A: np.ndarray) -> PoleSet:
         return PoleSet(np.empty(0, complex), np.empty(0), (), A, np.ones(0))
     Ab, d = _balanced(A)
     lam, VL, VR = eig(Ab, left=True, right=True)
-    nA = max(np.linalg.norm(Ab, 2), 1e-300)
+    from higs_cli.lti.structure import norm2
+
+    nA = max(norm2(Ab), 1e-300)  # block by block for a block-diagonal A
     s = np.abs(np.sum(VL.conj() * VR, axis=0))
     s = np.maximum(s, 1e-300)
     # comp_j = |y_j|^T |A| |x_j|, as one product |A| |VR| (the triple-index einsum was O(n^3) without BLAS);

@@ -57,7 +57,9 @@ def _real_modal_basis(A: np.ndarray) -> tuple[np.ndarray, list[tuple[int, ...]],
     if len(cols) != n:
         return None
     T = np.column_stack(cols)
-    if not np.all(np.isfinite(T)) or np.linalg.cond(T) > _COND_MAX:
+    from higs_cli.lti.structure import cond2
+
+    if not np.all(np.isfinite(T)) or cond2(T) > _COND_MAX:
         return None
     return T, blocks, np.asarray(mags)
 

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from higs_cli.lti.structure import norm2
 from higs_cli.ni.poles import SAFETY, PoleSet, classify_poles, cluster_projector, schur_cluster
 from higs_cli.ni.result import Check
 from higs_cli.verdicts import PoleClass
@@ -48,7 +49,7 @@ def _residue(ps: PoleSet, Bb, Cb, members, power: int, nA: float | None = None):
     T11, Z1, L, pn = res
     n = ps.Ab.shape[0]
     if nA is None:  # ||Ab||_2 is an O(n^3) SVD: callers with many clusters pass it
-        nA = max(np.linalg.norm(ps.Ab, 2), 1e-300)
+        nA = max(norm2(ps.Ab), 1e-300)
     others = np.delete(ps.poles, list(members))
     c = np.trace(T11) / len(members)
     gap = float(np.min(np.abs(others - c))) if others.size else nA
@@ -101,7 +102,7 @@ def axis_checks(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> AxisResult:
         worst, where, rad_w, skew_w = np.inf, None, 0.0, 0.0
         notes: list[str] = []
         n_wrong = len(causes)
-        nA = max(np.linalg.norm(ps.Ab, 2), 1e-300)
+        nA = max(norm2(ps.Ab), 1e-300)
         for c in axis:
             out = _residue(ps, Bb, Cb, c.members, 0, nA)
             if out is None:
@@ -190,9 +191,19 @@ def hidden_modes(ps: PoleSet, B: np.ndarray, C: np.ndarray) -> list[tuple[comple
     joint = [c for c in ps.clusters if len({int(block[i]) for i in c.members}) > 1]
     out = _hidden_modes_connected(ps, B, C, joint) if joint else []
     Bb, Cb = B / ps.d[:, None], C * ps.d[None, :]
-    for k in range(ncomp):
-        idx = np.where(label == k)[0]
-        for h in _hidden_modes_connected(classify_poles(ps.Ab[np.ix_(idx, idx)]), Bb[idx], Cb[:, idx]):
+    from higs_cli.lti.structure import block_indices
+
+    for idx in block_indices(label):
+        if idx.size == 1:
+            # a 1x1 block [a]: its pole is a, L = Z1 = 1 and ||P|| = 1, so the PBH ratios are 1 (or 0 for a
+            # zero row of B / column of C) and the level is SAFETY eps (1 + ||A_k|| ||P|| / gap) with gap =
+            # ||A_k|| (no other pole in the block): what the general test gives, without its O(1) overhead
+            i = int(idx[0])
+            found = [(complex(ps.Ab[i, i]), 1.0 if np.any(Bb[i] != 0) else 0.0, 1.0 if np.any(Cb[:, i] != 0) else 0.0,
+                      float(SAFETY * _EPS * (1 + 1.0)))]
+        else:
+            found = _hidden_modes_connected(classify_poles(ps.Ab[np.ix_(idx, idx)]), Bb[idx], Cb[:, idx])
+        for h in found:
             if not any(abs(h[0] - c.center) <= c.radius + c.spread + 1e-12 * abs(c.center) for c in joint):
                 out.append(h)
     return out
@@ -209,7 +220,7 @@ def _hidden_modes_connected(ps: PoleSet, B: np.ndarray, C: np.ndarray,
     """
     Bb, Cb = B / ps.d[:, None], C * ps.d[None, :]
     n = ps.Ab.shape[0]
-    nA = max(np.linalg.norm(ps.Ab, 2), 1e-300)
+    nA = max(norm2(ps.Ab), 1e-300)
     nBb, nCb = np.linalg.norm(Bb, 2), np.linalg.norm(Cb, 2)
     out = []
     for c in (ps.clusters if clusters is None else clusters):

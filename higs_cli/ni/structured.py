@@ -85,6 +85,7 @@ class PartialFractions:
     split: np.ndarray  # (4, n, p * p): S_i^+, S_i^-, P_i^+, P_i^- (S_i = S_i^+ - S_i^-, both PSD; so P_i)
 
 
+NO_STRUCTURE = "no block-diagonal A and no well-conditioned modal basis"
 MAX_BLOCK = 64  # a block-diagonal A is used as it is when no block is larger (else its modal basis)
 COND_MAX = 1e8  # per block, the eigenvector matrix's condition number (as the modal basis's limit)
 
@@ -428,5 +429,5 @@ def structured_candidates(ss: StateSpace, co: Coordinates | None) -> tuple[np.nd
     (None, why not): no block structure and no modal basis, or the covering could not be completed."""
     pf = partial_fractions(ss, co)
     if pf is None:
-        return None, "no block-diagonal A and no well-conditioned modal basis"
+        return None, NO_STRUCTURE
     return covering_candidates(pf)
