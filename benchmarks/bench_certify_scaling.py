@@ -92,7 +92,10 @@ def child(kind: str, n: int, seed: int, real_dir: Path) -> dict:
     t = time.perf_counter()
     plant = _plant(kind, n, seed, real_dir)
     t_load = time.perf_counter() - t
-    # warm-up, not timed: imports (scipy, numba) and the kernel cache load of the frequency solves
+    # warm-up, not timed: imports (scipy, numba; scipy.optimize for the band edges) and the kernel cache
+    # load of the frequency solves
+    import scipy.optimize  # noqa: F401
+
     certify(Plant(name="warm-up", ss=random_collocated_modal(np.random.default_rng(0), 40, 1)))
     n = plant.ss.n_states
     M = np.random.default_rng(seed).normal(size=(n, n))

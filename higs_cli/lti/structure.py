@@ -66,3 +66,27 @@ def cond2(M: np.ndarray) -> float:
     s = singular_values(M)
     lo = float(np.min(s))
     return float(np.max(s)) / lo if lo > 0 else np.inf
+
+
+def solve(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """``np.linalg.solve(A, B)``, block by block when A is block diagonal.
+
+    LU with partial pivoting never pivots across the blocks of a block-diagonal A (the other rows of
+    a column are exactly zero) and its updates there add exact zeros, so the blockwise solve gives the
+    dense solve's numbers at O(sum of block sizes cubed) work. Raises ``LinAlgError`` when A is
+    singular (some block is).
+    """
+    A, B = np.asarray(A), np.asarray(B)
+    if A.ndim != 2 or A.shape[0] < 2 or B.ndim != 2:
+        return np.linalg.solve(A, B)
+    ncomp, label = diagonal_blocks(A)
+    if ncomp <= 1:
+        return np.linalg.solve(A, B)
+    X = np.empty(B.shape, np.result_type(A, B))
+    groups: dict[int, list[np.ndarray]] = {}
+    for idx in block_indices(label):
+        groups.setdefault(idx.size, []).append(idx)
+    for g in groups.values():
+        I = np.stack(g)  # noqa: E741 - (K, size) state indices
+        X[I] = np.linalg.solve(A[I[:, :, None], I[:, None, :]], B[I])
+    return X

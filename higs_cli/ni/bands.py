@@ -278,14 +278,16 @@ class Evaluator:
 
     def _direct(self, omega: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(|X|, |Z|) by LU solves with jwI - A in the given coordinates (NaN where singular)."""
+        from higs_cli.lti.structure import solve
+
         A, B, C = self.ss.A, self.ss.B, self.ss.C
         aX = np.full((omega.size,) + B.shape, np.nan)
         aZ = np.full((omega.size,) + C.shape, np.nan)
         for k, w in enumerate(omega):
             M = 1j * w * np.eye(self.n) - A
-            try:
-                aX[k] = np.abs(np.linalg.solve(M, B))
-                aZ[k] = np.abs(np.linalg.solve(M.T, C.T).T)
+            try:  # block by block for a block-diagonal A (the same numbers as one dense LU)
+                aX[k] = np.abs(solve(M, B))
+                aZ[k] = np.abs(solve(M.T, C.T).T)
             except np.linalg.LinAlgError:
                 pass
         return aX, aZ

@@ -70,7 +70,7 @@ def structural_checks(ss: StateSpace, T: np.ndarray, Tinv: np.ndarray, blocks=()
     A, B, C, D = ss.A, ss.B, ss.C, ss.D
     n = ss.n_states
     kappa = 100.0 * max(n, 1)
-    from higs_cli.lti.structure import cond2, norm2
+    from higs_cli.lti.structure import cond2, norm2, solve
 
     # spectral norms and cond(A) block by block when A is block diagonal (the same numbers, no n^3 SVD)
     nA, nB, nC, nD = (max(norm2(M), 1e-300) if M.size else 1e-300 for M in (A, B, C, D))
@@ -134,7 +134,7 @@ def structural_checks(ss: StateSpace, T: np.ndarray, Tinv: np.ndarray, blocks=()
     X = None
     if det_ok and n:
         try:  # eig may see no zero pole while LU still finds an exactly singular A (round-off)
-            X = np.linalg.solve(A, B)
+            X = solve(A, B)
         except np.linalg.LinAlgError:
             X = None
     if X is not None:
@@ -166,7 +166,7 @@ def structural_checks(ss: StateSpace, T: np.ndarray, Tinv: np.ndarray, blocks=()
         checks.append(Check("G(0) - D >= 0", bool(ok), float(e[0]), "eig(sym(G0) - D) = [" + ", ".join(f"{v:.6g}" for v in e) + "]"))
         if not ok:
             causes.append("G(0) - D not positive semidefinite")
-        Y2 = np.linalg.solve(A, X)
+        Y2 = solve(A, X)
         M1 = C @ Y2
         M1 = M1 + M1.T
         e1 = np.linalg.eigvalsh(M1) if skew_g0 <= tol_g0 else None
