@@ -13,12 +13,18 @@ def diagonal_blocks(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     exactly (no tolerance: the entries that are exactly zero are the structure). A modal
     realization gives one block per pole or pole pair, a dense A one block.
     """
+    A = np.asarray(A)
+    n = A.shape[0]
+    if n == 0:
+        return np.int64(0), np.zeros(0, np.int64)
+    nz = A != 0
+    if np.count_nonzero(nz) > n * n - 2 * (n - 1):
+        return np.int64(1), np.zeros(n, np.int64)  # too few zeros to split even one state off
+    from scipy.sparse import csr_matrix
     from scipy.sparse.csgraph import connected_components
 
-    A = np.asarray(A)
-    if A.shape[0] == 0:
-        return np.int64(0), np.zeros(0, np.int64)
-    ncomp, label = connected_components((A != 0) | (A.T != 0), directed=False)
+    # a sparse graph: the dense-input path of connected_components goes through masked arrays (slow)
+    ncomp, label = connected_components(csr_matrix(nz | nz.T), directed=False)
     return np.int64(ncomp), label.astype(np.int64)
 
 

@@ -1,7 +1,9 @@
 """Exact sign changes of the eigenvalues of H(w) = j(G(jw) - G(jw)^*) for a state-space model.
 
 Decision method (docs/theory.md §3): candidates from the even pencil of F(s) = s (G(s) - D),
-whose imaginary eigenvalues are the w where det H(w) = 0. An eigenvalue list is never trusted on
+whose imaginary eigenvalues are the w where det H(w) = 0, or (where A is block diagonal or has a
+modal basis) from the covering of :mod:`higs_cli.ni.structured`, which needs no such eigenvalue
+problem (:func:`higs_cli.ni.core.frequency_candidates` chooses). An eigenvalue list is never trusted on
 its own: the candidates, the mode frequencies and a coarse safety net of points cut the axis into
 intervals; lambda_min(H) is evaluated between them, every observed sign change is bracketed and
 refined by brentq to ~1e-13 relative, and the band ends w -> 0 and w -> inf are decided by the

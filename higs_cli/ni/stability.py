@@ -179,20 +179,17 @@ def hidden_modes(ps: PoleSet, B: np.ndarray, C: np.ndarray) -> list[tuple[comple
     block's, and the level no longer carries ||A|| / gap for a close pole of another block (iss: modes
     7e-8 rad/s apart in different 2x2 blocks). A cluster with members in several blocks keeps the
     test of the whole realization."""
-    from scipy.sparse.csgraph import connected_components
+    from higs_cli.lti.structure import block_indices, diagonal_blocks
 
-    n = ps.Ab.shape[0]
-    ncomp, label = connected_components((np.abs(ps.Ab) + np.abs(ps.Ab.T)) > 0, directed=False)
+    ncomp, label = diagonal_blocks(ps.Ab)
     if ncomp <= 1 or ps.VR is None:
         return _hidden_modes_connected(ps, B, C)
     # the block of each pole: where its right eigenvector lives (exactly, for a block-diagonal A)
-    block = np.array([label[int(np.argmax(np.abs(ps.VR[:, i])))] for i in range(n)])
+    block = label[np.argmax(np.abs(ps.VR), axis=0)]
     # a pole repeated in several blocks is one cluster: its PBH test is joint (geometric multiplicity > 1)
     joint = [c for c in ps.clusters if len({int(block[i]) for i in c.members}) > 1]
     out = _hidden_modes_connected(ps, B, C, joint) if joint else []
     Bb, Cb = B / ps.d[:, None], C * ps.d[None, :]
-    from higs_cli.lti.structure import block_indices
-
     for idx in block_indices(label):
         if idx.size == 1:
             # a 1x1 block [a]: its pole is a, L = Z1 = 1 and ||P|| = 1, so the PBH ratios are 1 (or 0 for a

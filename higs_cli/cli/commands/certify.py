@@ -14,7 +14,8 @@ HELP = """Certify that a plant is negative imaginary (NI), strictly NI, or NI wi
 of its printed matrices.
 
 Checks: square, stable, minimal, det A, D = D^T, G(0), CB + B^T C^T and the next Markov terms,
-the exact frequency test (even-pencil candidates confirmed by sign checks and root finding), the
+the exact frequency test (candidates from the modal partial fractions, or the even pencil,
+confirmed by sign checks and root finding), the
 NI-lemma LMI (checked independently), strict NI, measured data over their band, and, when the
 plant file gives `precision`, a search for an NI plant inside the precision box.
 
