@@ -6,12 +6,31 @@ import numpy as np
 
 
 def diagonal_blocks(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(number of blocks, block label per state): the connected components of the graph of A.
+    """The diagonal blocks of A: the connected components of its graph.
 
     States i and j are in one block when A[i, j] or A[j, i] is nonzero (directly or through other
     states); after the permutation that sorts the labels, A is block diagonal with those blocks,
     exactly (no tolerance: the entries that are exactly zero are the structure). A modal
     realization gives one block per pole or pole pair, a dense A one block.
+
+    Parameters
+    ----------
+    A : ndarray
+        A square matrix.
+
+    Returns
+    -------
+    (int, ndarray)
+        The number of blocks and the block label (0, 1, ...) of each state.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from higs_cli.lti.structure import diagonal_blocks
+    >>> A = np.array([[1.0, 0, 2], [0, 3, 0], [4, 0, 5]])
+    >>> n, label = diagonal_blocks(A)
+    >>> int(n), label.tolist()
+    (2, [0, 1, 0])
     """
     A = np.asarray(A)
     n = A.shape[0]

@@ -91,10 +91,25 @@ COND_MAX = 1e8  # per block, the eigenvector matrix's condition number (as the m
 
 
 def partial_fractions(ss: StateSpace, co: Coordinates | None) -> PartialFractions | None:
-    """The poles and residues of G, block by block: from the diagonal blocks of A itself when A is
-    block diagonal (:func:`higs_cli.lti.structure.diagonal_blocks`, exact, no n x n eigenproblem),
-    else from the real modal coordinates ``co`` (None without either: a dense A with defective or
-    ill-conditioned eigenvectors)."""
+    """The poles and residues of G, block by block.
+
+    Parameters
+    ----------
+    ss : StateSpace
+        The plant as given.
+    co : Coordinates or None
+        Its real modal coordinates (:func:`higs_cli.ni.scaling.modal_coordinates`), used when A is not
+        block diagonal.
+
+    Returns
+    -------
+    PartialFractions or None
+        From the diagonal blocks of A itself when A is block diagonal with blocks of at most
+        ``MAX_BLOCK`` states (:func:`higs_cli.lti.structure.diagonal_blocks`: exact, no n x n
+        eigenproblem, no off-block error), else from the blocks of T^-1 A T with the off-block part
+        kept as an error term; None without either (a dense A with defective or ill-conditioned
+        eigenvectors, or a block whose eigenvector matrix has cond > ``COND_MAX``).
+    """
     from higs_cli.lti.structure import block_indices, diagonal_blocks
 
     n = ss.n_states
@@ -326,8 +341,19 @@ def _tail_definite(pf: PartialFractions, W: float, high: bool) -> bool:
 
 
 def covering_candidates(pf: PartialFractions) -> tuple[np.ndarray | None, str]:
-    """(positive w where lambda_min(H) may change sign or touch zero (see the module docstring), or
-    None when the covering cannot be completed (the caller then uses the even pencil); why not)."""
+    """The candidates of the frequency test from a covering of the axis (see the module docstring).
+
+    Parameters
+    ----------
+    pf : PartialFractions
+        The plant's poles and residues (:func:`partial_fractions`).
+
+    Returns
+    -------
+    (ndarray or None, str)
+        The positive w where lambda_min(j(G - G*)) may change sign or touch zero (sorted), and ""; or
+        None and why the covering could not be completed (the caller then uses the even pencil).
+    """
     mag = np.hypot(pf.sigma, pf.omega)
     top = max(float(np.max(mag)), 1e-300)
     nz = mag[mag > 1e-12 * top]
@@ -425,8 +451,21 @@ def covering_candidates(pf: PartialFractions) -> tuple[np.ndarray | None, str]:
 
 
 def structured_candidates(ss: StateSpace, co: Coordinates | None) -> tuple[np.ndarray | None, str]:
-    """:func:`covering_candidates` of the plant's partial fractions (:func:`partial_fractions`), or
-    (None, why not): no block structure and no modal basis, or the covering could not be completed."""
+    """:func:`covering_candidates` of the plant's :func:`partial_fractions`.
+
+    Parameters
+    ----------
+    ss : StateSpace
+        The plant as given.
+    co : Coordinates or None
+        Its modal coordinates (needed only when A is not block diagonal).
+
+    Returns
+    -------
+    (ndarray or None, str)
+        The candidates and "", or None and why not (no block structure and no modal basis, or the
+        covering could not be completed).
+    """
     pf = partial_fractions(ss, co)
     if pf is None:
         return None, NO_STRUCTURE
