@@ -1,7 +1,9 @@
 """Exact sign changes of the eigenvalues of H(w) = j(G(jw) - G(jw)^*) for a state-space model.
 
 Decision method (docs/theory.md §3): candidates from the even pencil of F(s) = s (G(s) - D),
-whose imaginary eigenvalues are the w where det H(w) = 0. An eigenvalue list is never trusted on
+whose imaginary eigenvalues are the w where det H(w) = 0, or (where A is block diagonal or has a
+modal basis) from the covering of :mod:`higs_cli.ni.structured`, which needs no such eigenvalue
+problem (:func:`higs_cli.ni.core.frequency_candidates` chooses). An eigenvalue list is never trusted on
 its own: the candidates, the mode frequencies and a coarse safety net of points cut the axis into
 intervals; lambda_min(H) is evaluated between them, every observed sign change is bracketed and
 refined by brentq to ~1e-13 relative, and the band ends w -> 0 and w -> inf are decided by the
@@ -58,7 +60,13 @@ class Evaluator:
         if self._hess is None:
             from scipy.linalg import hessenberg
 
-            H, Q = hessenberg(np.asarray(self.ss.A, float), calc_q=True)
+            A = np.asarray(self.ss.A, float)
+            if not np.any(np.tril(A, -2)):
+                # already upper Hessenberg (e.g. a block-diagonal modal form with 1x1 and 2x2 blocks): the
+                # reduction would be H = A, Q = I exactly (every Householder vector is zero), at O(n^3) cost
+                H, Q = A.copy(), np.eye(self.n)
+            else:
+                H, Q = hessenberg(A, calc_q=True)
             self._hess = (H, Q, Q.T @ self.ss.B, self.ss.C @ Q, bool(np.array_equal(Q, np.eye(self.n))))
         return self._hess
 
@@ -272,14 +280,16 @@ class Evaluator:
 
     def _direct(self, omega: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(|X|, |Z|) by LU solves with jwI - A in the given coordinates (NaN where singular)."""
+        from higs_cli.lti.structure import solve
+
         A, B, C = self.ss.A, self.ss.B, self.ss.C
         aX = np.full((omega.size,) + B.shape, np.nan)
         aZ = np.full((omega.size,) + C.shape, np.nan)
         for k, w in enumerate(omega):
             M = 1j * w * np.eye(self.n) - A
-            try:
-                aX[k] = np.abs(np.linalg.solve(M, B))
-                aZ[k] = np.abs(np.linalg.solve(M.T, C.T).T)
+            try:  # block by block for a block-diagonal A (the same numbers as one dense LU)
+                aX[k] = np.abs(solve(M, B))
+                aZ[k] = np.abs(solve(M.T, C.T).T)
             except np.linalg.LinAlgError:
                 pass
         return aX, aZ

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from higs_cli.lti.structure import norm2
 from higs_cli.ni.poles import SAFETY, PoleSet, classify_poles, cluster_projector, schur_cluster
 from higs_cli.ni.result import Check
 from higs_cli.verdicts import PoleClass
@@ -48,7 +49,7 @@ def _residue(ps: PoleSet, Bb, Cb, members, power: int, nA: float | None = None):
     T11, Z1, L, pn = res
     n = ps.Ab.shape[0]
     if nA is None:  # ||Ab||_2 is an O(n^3) SVD: callers with many clusters pass it
-        nA = max(np.linalg.norm(ps.Ab, 2), 1e-300)
+        nA = max(norm2(ps.Ab), 1e-300)
     others = np.delete(ps.poles, list(members))
     c = np.trace(T11) / len(members)
     gap = float(np.min(np.abs(others - c))) if others.size else nA
@@ -101,7 +102,7 @@ def axis_checks(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> AxisResult:
         worst, where, rad_w, skew_w = np.inf, None, 0.0, 0.0
         notes: list[str] = []
         n_wrong = len(causes)
-        nA = max(np.linalg.norm(ps.Ab, 2), 1e-300)
+        nA = max(norm2(ps.Ab), 1e-300)
         for c in axis:
             out = _residue(ps, Bb, Cb, c.members, 0, nA)
             if out is None:
@@ -178,21 +179,28 @@ def hidden_modes(ps: PoleSet, B: np.ndarray, C: np.ndarray) -> list[tuple[comple
     block's, and the level no longer carries ||A|| / gap for a close pole of another block (iss: modes
     7e-8 rad/s apart in different 2x2 blocks). A cluster with members in several blocks keeps the
     test of the whole realization."""
-    from scipy.sparse.csgraph import connected_components
+    from higs_cli.lti.structure import block_indices, diagonal_blocks
 
-    n = ps.Ab.shape[0]
-    ncomp, label = connected_components((np.abs(ps.Ab) + np.abs(ps.Ab.T)) > 0, directed=False)
+    ncomp, label = diagonal_blocks(ps.Ab)
     if ncomp <= 1 or ps.VR is None:
         return _hidden_modes_connected(ps, B, C)
     # the block of each pole: where its right eigenvector lives (exactly, for a block-diagonal A)
-    block = np.array([label[int(np.argmax(np.abs(ps.VR[:, i])))] for i in range(n)])
+    block = label[np.argmax(np.abs(ps.VR), axis=0)]
     # a pole repeated in several blocks is one cluster: its PBH test is joint (geometric multiplicity > 1)
     joint = [c for c in ps.clusters if len({int(block[i]) for i in c.members}) > 1]
     out = _hidden_modes_connected(ps, B, C, joint) if joint else []
     Bb, Cb = B / ps.d[:, None], C * ps.d[None, :]
-    for k in range(ncomp):
-        idx = np.where(label == k)[0]
-        for h in _hidden_modes_connected(classify_poles(ps.Ab[np.ix_(idx, idx)]), Bb[idx], Cb[:, idx]):
+    for idx in block_indices(label):
+        if idx.size == 1:
+            # a 1x1 block [a]: its pole is a, L = Z1 = 1 and ||P|| = 1, so the PBH ratios are 1 (or 0 for a
+            # zero row of B / column of C) and the level is SAFETY eps (1 + ||A_k|| ||P|| / gap) with gap =
+            # ||A_k|| (no other pole in the block): what the general test gives, without its O(1) overhead
+            i = int(idx[0])
+            found = [(complex(ps.Ab[i, i]), 1.0 if np.any(Bb[i] != 0) else 0.0, 1.0 if np.any(Cb[:, i] != 0) else 0.0,
+                      float(SAFETY * _EPS * (1 + 1.0)))]
+        else:
+            found = _hidden_modes_connected(classify_poles(ps.Ab[np.ix_(idx, idx)]), Bb[idx], Cb[:, idx])
+        for h in found:
             if not any(abs(h[0] - c.center) <= c.radius + c.spread + 1e-12 * abs(c.center) for c in joint):
                 out.append(h)
     return out
@@ -209,7 +217,7 @@ def _hidden_modes_connected(ps: PoleSet, B: np.ndarray, C: np.ndarray,
     """
     Bb, Cb = B / ps.d[:, None], C * ps.d[None, :]
     n = ps.Ab.shape[0]
-    nA = max(np.linalg.norm(ps.Ab, 2), 1e-300)
+    nA = max(norm2(ps.Ab), 1e-300)
     nBb, nCb = np.linalg.norm(Bb, 2), np.linalg.norm(Cb, 2)
     out = []
     for c in (ps.clusters if clusters is None else clusters):
@@ -240,7 +248,7 @@ def _hidden_modes_connected(ps: PoleSet, B: np.ndarray, C: np.ndarray,
             # (observable); the pair's level uses its own gap to the remaining poles
             j = int(np.argmin(np.abs(ps.poles - c.center) + np.where(np.arange(n) == c.members[0], np.inf, 0.0)))
             pair = [c.members[0], j]
-            res2 = schur_cluster(ps.Ab, ps.poles, pair)
+            res2 = schur_cluster(ps.Ab, ps.poles, pair, ps.schur)
             rest = np.delete(ps.poles, pair)
             if res2 is not None:
                 _, Z2, L2, pn2 = res2
