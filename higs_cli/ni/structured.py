@@ -154,8 +154,9 @@ def partial_fractions(ss: StateSpace, co: Coordinates | None) -> PartialFraction
             return None
         if not (np.all(np.isfinite(W)) and np.all(np.isfinite(lam))):
             return None
-        cond = np.linalg.norm(V, axis=(1, 2)) * np.linalg.norm(W, axis=(1, 2))
-        if np.any(cond > COND_MAX):
+        with np.errstate(over="ignore", invalid="ignore"):  # a defective block: cond = inf, refused below
+            cond = np.linalg.norm(V, axis=(1, 2)) * np.linalg.norm(W, axis=(1, 2))
+        if not np.all(cond <= COND_MAX):
             return None
         for j in range(size):
             v = V[:, :, j]  # (K, size)
