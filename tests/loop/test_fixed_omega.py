@@ -71,19 +71,32 @@ def test_fixed_omega_certifies_beyond_the_omega_free_range_and_simulation_agrees
     _assert_runs_decay(ss, ctrl, lambda x, u, gain: fx.lyapunov(ss, [w], x, u, gain), fx.P)
 
 
-def _assert_runs_decay(ss, ctrl, V_of, P):
-    """Exact runs from several initial states decay, and the published piecewise-quadratic V (its
-    piece chosen here from the simulated mode and u / (k e)) never increases beyond round-off along them."""
+def _assert_runs_decay(ss, ctrl, V_of, P, period=2 * np.pi / W_SLOW, periods=40, x0s=None):
+    """Exact runs from several initial states, and after a short input pulse from rest, decay, and the
+    published piecewise-quadratic V (its piece chosen here from the simulated mode and u / (k e)) never
+    increases beyond round-off along them (after the pulse has ended)."""
     from higs_cli.sim.trajectory import MODE_GAIN
 
+    n = ss.A.shape[0]
     rng = np.random.default_rng(3)
-    for x0 in [(1.0, 0.5, 0.0, 0.0), (0.0, 0.0, 3.0, -2.0)] + [tuple(rng.normal(size=4)) for _ in range(3)]:
-        g, tr = _growth(ss, ctrl, x0, 40 * 2 * np.pi / W_SLOW)
-        assert g < 0.5
-        z = np.hstack([tr.x, tr.x_h])
-        V = V_of(tr.x, tr.x_h, tr.mode == MODE_GAIN)
+    if x0s is None:
+        x0s = [(1.0, 0.5, 0.0, 0.0), (0.0, 0.0, 3.0, -2.0)]
+    duration = periods * period
+    width = period / 6  # one pulse, a sixth of the slow period, at t = 0 (then the loop runs free)
+    runs = [Scenario(kind="initial", duration_s=duration, x0=tuple(x0)) for x0 in
+            list(x0s) + [tuple(rng.normal(size=n)) for _ in range(3)]]
+    runs += [Scenario(kind="pulse", duration_s=duration, amplitude=a, frequency_hz=0.5 / duration,
+                      duty=width * 0.5 / duration) for a in (1.0, -0.3)]
+    for sc in runs:
+        tr = simulate_continuous(ss, ctrl, sc)
+        free = tr.t >= (width if sc.kind == "pulse" else 0.0)
+        x, t = tr.x[free], tr.t[free]
+        q = max(len(x) // 10, 1)
+        assert not tr.diverged and np.linalg.norm(x[-q:]) < 0.5 * np.linalg.norm(x[:q]), sc.kind
+        z = np.hstack([x, tr.x_h[free]])
+        V = V_of(x, tr.x_h[free], tr.mode[free] == MODE_GAIN)
         size = np.einsum("ki,ij,kj->k", np.abs(z), np.abs(P), np.abs(z))
-        assert np.max(np.diff(V)) <= 1e-9 * np.max(size)
+        assert np.max(np.diff(V)) <= 1e-9 * np.max(size), (sc.kind, t[np.argmax(np.diff(V))])
         assert V[-1] < V[0]
 
 
@@ -109,6 +122,47 @@ def test_designed_controller_fixed_omega_triples_the_certified_scale():
     _assert_runs_decay(ss, Controller("higs", (top * k,), (w,)),
                        lambda x, u, gain: lyapunov_value(ss.A, ss.B, ss.C, np.array([top * k]), np.array([w]),
                                                          P, h, s, x, u, gain), P)
+
+
+def _chain3():
+    """A non-collocated three-mass chain: force on mass 3, position of mass 1 (not NI)."""
+    from higs_cli.api import as_plant
+    from higs_cli.lti.models import mass_spring_chain
+
+    return as_plant(mass_spring_chain([1, 0.8, 0.5], [2000, 1000, 800], [0.4, 0.3, 0.2], force_at=[2],
+                                      measure_at=[0]))
+
+
+def test_three_mass_chain_designed_controller_fixed_omega_and_simulation_agree():
+    """The controller `higs design` delivers for the three-mass chain (k_h = 27.35, omega_h = 67.47 rad/s):
+    the omega_h-free range ends at 1.0 x K_h; the fixed-omega_h certificate holds at 1.9 x that scale
+    (the issue's 3 x is not reached: docs/loop_certificate.md says why), re-checked in the plant's
+    coordinates; at that scale the exact runs from several initial states and after input pulses decay,
+    with the published V non-increasing. Its gain-mode loop alone is stable at every scale checked, and
+    its integrator-mode loop alone is not (so the sector and the switching carry the certificate)."""
+    from higs_cli.loop.fixed_omega import lyapunov_value
+
+    p = _chain3()
+    ss = p.ss
+    k, w = 27.35367240960162, 67.47015815122606
+    integ = np.block([[ss.A, ss.B], [w * ss.C, np.zeros((1, 1))]])
+    assert np.max(np.linalg.eigvals(integ).real) > 0  # integrator mode alone: unstable
+    res = certify_loop(p, Controller("higs", (k,), (w,)), engine="continuous", omega_h_range=([w], [w]))
+    base = res.certified_gain_scale
+    assert res.verdict == "certified" and 1.0 <= base < 1.05
+    fx = res.fixed_omega_h
+    top = fx.largest_certified_scale
+    assert fx.verdict == "certified" and top >= 1.9 * base
+    assert np.max(np.linalg.eigvals(ss.A + top * k * ss.B @ ss.C).real) < 0
+    _f, V, pc = solve_and_check(loop_data(ss), np.array([top * k]), [np.array([w])])
+    assert pc.passed and pc.decrease_max_eig < 0 < pc.positivity_min_eig
+    P, h, s = V
+    slow = float(np.min(np.abs(np.linalg.eigvals(ss.A).imag)))
+    _assert_runs_decay(ss, Controller("higs", (top * k,), (w,)),
+                       lambda x, u, gain: lyapunov_value(ss.A, ss.B, ss.C, np.array([top * k]), np.array([w]),
+                                                         P, h, s, x, u, gain), P,
+                       period=2 * np.pi / slow, periods=100,
+                       x0s=[(1e-3, 0.0, 0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.1, -0.05, 0.0)])
 
 
 def test_omega_range_end_points_and_cli(tmp_path):
