@@ -100,28 +100,41 @@ def _assert_runs_decay(ss, ctrl, V_of, P, period=2 * np.pi / W_SLOW, periods=40,
         assert V[-1] < V[0]
 
 
+def _designed_case(p, k, w, base_hi):
+    """(omega_h-free range, largest fixed-omega_h scale) of the designed controller (k, w), both certified."""
+    res = certify_loop(p, Controller("higs", (k,), (w,)), engine="continuous", omega_h_range=([w], [w]))
+    base = res.certified_gain_scale
+    assert res.verdict == "certified" and 1.0 <= base < base_hi
+    fx = res.fixed_omega_h
+    assert fx.verdict == "certified"
+    return base, fx.largest_certified_scale
+
+
+def _assert_certified_scale_holds(p, k, w, top, **runs):
+    """The certificate at top x k, rebuilt and re-checked in the plant's coordinates, and exact runs there
+    (:func:`_assert_runs_decay`) with its V."""
+    from higs_cli.loop.fixed_omega import lyapunov_value
+
+    ss = p.ss
+    kt = np.array([top * k])
+    _f, V, pc = solve_and_check(loop_data(ss), kt, [np.array([w])])
+    assert pc.passed and pc.decrease_max_eig < 0 < pc.positivity_min_eig
+    P, h, s = V
+    _assert_runs_decay(ss, Controller("higs", (top * k,), (w,)),
+                       lambda x, u, gain: lyapunov_value(ss.A, ss.B, ss.C, kt, np.array([w]), P, h, s, x, u, gain),
+                       P, **runs)
+
+
 def test_designed_controller_fixed_omega_triples_the_certified_scale():
     """The controller `higs design` delivers for noncollocated_chain2 (k_h = 32.76, omega_h = 2360 rad/s):
     the omega_h-free range ends at 1.008 x K_h, the piecewise-quadratic fixed-omega_h certificate holds at
     more than 3 x that scale (the issue's target), and the exact simulation confirms the loop there, with
     the published V non-increasing along the runs."""
-    from higs_cli.loop.fixed_omega import lyapunov_value
-
     p, _G0 = _chain()
     k, w = 32.76180013, 2360.488352
-    res = certify_loop(p, Controller("higs", (k,), (w,)), engine="continuous", omega_h_range=([w], [w]))
-    base = res.certified_gain_scale
-    assert res.verdict == "certified" and 1.0 <= base < 1.02
-    fx = res.fixed_omega_h
-    top = fx.largest_certified_scale
-    assert fx.verdict == "certified" and top >= 3.0 * base
-    _f, V, pc = solve_and_check(loop_data(p.ss), np.array([top * k]), [np.array([w])])
-    assert pc.passed
-    P, h, s = V
-    ss = p.ss
-    _assert_runs_decay(ss, Controller("higs", (top * k,), (w,)),
-                       lambda x, u, gain: lyapunov_value(ss.A, ss.B, ss.C, np.array([top * k]), np.array([w]),
-                                                         P, h, s, x, u, gain), P)
+    base, top = _designed_case(p, k, w, 1.02)
+    assert top >= 3.0 * base
+    _assert_certified_scale_holds(p, k, w, top)
 
 
 def _chain3():
@@ -138,31 +151,19 @@ def test_three_mass_chain_designed_controller_fixed_omega_and_simulation_agree()
     the omega_h-free range ends at 1.0 x K_h; the fixed-omega_h certificate holds at 1.9 x that scale
     (the issue's 3 x is not reached: docs/loop_certificate.md says why), re-checked in the plant's
     coordinates; at that scale the exact runs from several initial states and after input pulses decay,
-    with the published V non-increasing. Its gain-mode loop alone is stable at every scale checked, and
-    its integrator-mode loop alone is not (so the sector and the switching carry the certificate)."""
-    from higs_cli.loop.fixed_omega import lyapunov_value
-
+    with the published V non-increasing. Its gain-mode loop alone is stable there, and its
+    integrator-mode loop alone is not (so the sector and the switching carry the certificate)."""
     p = _chain3()
     ss = p.ss
     k, w = 27.35367240960162, 67.47015815122606
     integ = np.block([[ss.A, ss.B], [w * ss.C, np.zeros((1, 1))]])
     assert np.max(np.linalg.eigvals(integ).real) > 0  # integrator mode alone: unstable
-    res = certify_loop(p, Controller("higs", (k,), (w,)), engine="continuous", omega_h_range=([w], [w]))
-    base = res.certified_gain_scale
-    assert res.verdict == "certified" and 1.0 <= base < 1.05
-    fx = res.fixed_omega_h
-    top = fx.largest_certified_scale
-    assert fx.verdict == "certified" and top >= 1.9 * base
+    base, top = _designed_case(p, k, w, 1.05)
+    assert top >= 1.9 * base
     assert np.max(np.linalg.eigvals(ss.A + top * k * ss.B @ ss.C).real) < 0
-    _f, V, pc = solve_and_check(loop_data(ss), np.array([top * k]), [np.array([w])])
-    assert pc.passed and pc.decrease_max_eig < 0 < pc.positivity_min_eig
-    P, h, s = V
     slow = float(np.min(np.abs(np.linalg.eigvals(ss.A).imag)))
-    _assert_runs_decay(ss, Controller("higs", (top * k,), (w,)),
-                       lambda x, u, gain: lyapunov_value(ss.A, ss.B, ss.C, np.array([top * k]), np.array([w]),
-                                                         P, h, s, x, u, gain), P,
-                       period=2 * np.pi / slow, periods=100,
-                       x0s=[(1e-3, 0.0, 0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.1, -0.05, 0.0)])
+    _assert_certified_scale_holds(p, k, w, top, period=2 * np.pi / slow, periods=100,
+                                  x0s=[(1e-3, 0.0, 0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.1, -0.05, 0.0)])
 
 
 def test_omega_range_end_points_and_cli(tmp_path):
