@@ -306,6 +306,8 @@ class FixedOmegaCertificate:
     h: np.ndarray | None = None  # (m, N - 1, n + m): V's pieces, region_P
     s: np.ndarray | None = None  # (m,): V's gain-mode piece (real time)
     k_h_used: tuple[float, ...] = ()  # the K_h the published V is for (scale 1)
+    scale_classes: tuple[str, ...] = ()  # per certified scale: CLASS_PWQ or CLASS_QUARTIC
+    quartic_V: Any = None  # quartic.QuarticV at scale 1 when only the quartic class holds there
 
     @property
     def largest_certified_scale(self) -> float | None:
@@ -314,14 +316,19 @@ class FixedOmegaCertificate:
     def lyapunov(self, ss, omega, x: np.ndarray, u: np.ndarray, gain: np.ndarray) -> np.ndarray:
         """V along samples (rows of x, u; ``gain`` True where a channel is in gain mode) for the
         certificate at K_h and one ``omega`` (rad/s per channel) in its range."""
+        k, om = np.asarray(self.k_h_used, float), np.asarray(omega, float)
+        if self.quartic_V is not None:
+            from higs_cli.loop import quartic
+
+            return quartic.lyapunov_value(ss.A, ss.B, ss.C, float(k[0]), float(om[0]), self.quartic_V, x, u, gain)
         assert self.P is not None and self.h is not None and self.s is not None
-        return lyapunov_value(ss.A, ss.B, ss.C, np.asarray(self.k_h_used, float), np.asarray(omega, float),
-                              self.P, self.h, self.s, x, u, gain)
+        return lyapunov_value(ss.A, ss.B, ss.C, k, om, self.P, self.h, self.s, x, u, gain)
 
     def to_dict(self) -> dict[str, Any]:
         return {"verdict": self.verdict, "omega_h_rad_s": [list(self.omega_h_lo), list(self.omega_h_hi)],
                 "gain_range": {"largest_certified_scale": self.largest_certified_scale,
                                "scales_certified": list(self.scales_certified),
+                               "certificate_class": list(self.scale_classes),
                                "scales_checked": list(self.scales_checked),
                                "note": "scales actually checked; no claim between them (no interval proof "
                                        "for a fixed omega_h)"},
@@ -348,6 +355,7 @@ def lyapunov_value(A, B, C, k_h, omega, P, h, s, x, u, gain) -> np.ndarray:
 
 
 REFINE = 5  # bisection steps above the largest certified scale (points checked; no claim between them)
+CLASS_PWQ, CLASS_QUARTIC = "piecewise_quadratic", "quartic"
 
 
 def solve_and_check(data: LoopData, k_h: np.ndarray, omegas: list[np.ndarray]):
@@ -359,6 +367,30 @@ def solve_and_check(data: LoopData, k_h: np.ndarray, omegas: list[np.ndarray]):
     return fs, V, pc
 
 
+@dataclass(frozen=True)
+class ScaleResult:
+    """The outcome at one gain: which class holds (or None), its V in plant coordinates, its PlantCheck."""
+
+    cls: str | None
+    V: Any
+    check: Any  # the deciding PlantCheck: the class that holds, else the last one that got a re-check
+    fs: FixedSolve
+
+
+def check_scale(data: LoopData, k_h: np.ndarray, omegas: list[np.ndarray]) -> ScaleResult:
+    """The piecewise-quadratic certificate; where it fails, for one channel, the quartic one
+    (:mod:`higs_cli.loop.quartic`). Each passes only through its own re-check in the plant's coordinates."""
+    from higs_cli.loop import quartic
+
+    fs, V, pc = solve_and_check(data, k_h, omegas)
+    if pc is not None and pc.passed:
+        return ScaleResult(CLASS_PWQ, V, pc, fs)
+    _qs, qV, qpc = quartic.solve_and_check(data, k_h, omegas)
+    if qpc is not None and qpc.passed:
+        return ScaleResult(CLASS_QUARTIC, qV, qpc, fs)
+    return ScaleResult(None, None, qpc if qpc is not None else pc, fs)
+
+
 def certify_fixed_omega(data: LoopData, k_h: np.ndarray, omega_lo: np.ndarray, omega_hi: np.ndarray,
                         scales: tuple[float, ...] = ()) -> FixedOmegaCertificate:
     """The fixed-omega_h certificate at K_h, and at the extra ``scales`` of K_h (reported as checked)."""
@@ -367,35 +399,40 @@ def certify_fixed_omega(data: LoopData, k_h: np.ndarray, omega_lo: np.ndarray, o
     if not data.hurwitz:
         return FixedOmegaCertificate(LoopVerdict.NOT_CERTIFIED, tuple(omega_lo), tuple(omega_hi), (), (1.0,), None, None,
                                      "A is not Hurwitz: at u = 0 no quadratic V decreases")
-    fs, V, pc = solve_and_check(data, k_h, omegas)
-    ok = pc is not None and pc.passed
-    certified, checked = [1.0] if ok else [], [1.0]
-    def test(s: float) -> None:
-        checked.append(float(s))
-        _f, _P, pcs = solve_and_check(data, s * k_h, omegas)
-        if pcs is not None and pcs.passed:
-            certified.append(float(s))
+    r1 = check_scale(data, k_h, omegas)
+    ok = r1.cls is not None
+    certified: dict[float, str] = {1.0: r1.cls} if ok else {}
+    checked = [1.0]
 
-    for s in scales:
-        if s != 1.0:
-            test(s)
+    def test(c: float) -> None:
+        checked.append(float(c))
+        r = check_scale(data, c * k_h, omegas)
+        if r.cls is not None:
+            certified[float(c)] = r.cls
+
+    for c in scales:
+        if c != 1.0:
+            test(c)
     for _ in range(REFINE if certified else 0):  # between the largest certified and the next refused scale
         top = max(certified)
-        above = [s for s in checked if s > top]
+        above = [c for c in checked if c > top]
         if not above:
             break
         test(0.5 * (top + min(above)))
+    pc = r1.check
     if ok:
         verdict, reason = LoopVerdict.CERTIFIED, ""
     elif pc is not None:
         verdict = LoopVerdict.UNDECIDED
-        reason = ("the piecewise-quadratic certificate passes in the scaled modal coordinates but fails its re-check "
-                  f"in the plant's coordinates (decrease max eig {pc.decrease_max_eig:.3g}, positivity min eig "
+        reason = ("a certificate passes in the scaled modal coordinates but fails its re-check in the plant's "
+                  f"coordinates (decrease max eig {pc.decrease_max_eig:.3g}, positivity min eig "
                   f"{pc.positivity_min_eig:.3g})")
     else:
         verdict = LoopVerdict.NOT_CERTIFIED
         reason = (f"no (P, multipliers) found whose LMIs clear their round-off level (largest decrease eigenvalue "
-                  f"{fs.worst:.3g}; solver status {fs.status}, not trusted)")
-    P, h, s_g = V if ok else (None, None, None)
-    return FixedOmegaCertificate(verdict, tuple(omega_lo), tuple(omega_hi), tuple(sorted(certified)), tuple(sorted(checked)),
-                                 pc, P, reason, h, s_g, tuple(map(float, k_h)))
+                  f"{r1.fs.worst:.3g}; solver status {r1.fs.status}, not trusted), nor a quartic V")
+    P, h, s_g = r1.V if r1.cls == CLASS_PWQ else (None, None, None)
+    order = sorted(certified)
+    return FixedOmegaCertificate(verdict, tuple(omega_lo), tuple(omega_hi), tuple(order), tuple(sorted(checked)),
+                                 pc, P, reason, h, s_g, tuple(map(float, k_h)), tuple(certified[c] for c in order),
+                                 r1.V if r1.cls == CLASS_QUARTIC else None)

@@ -68,10 +68,11 @@ def test_fixed_omega_certifies_beyond_the_omega_free_range_and_simulation_agrees
     fx = res.fixed_omega_h
     assert fx.verdict == "certified" and 1.0 in fx.scales_certified
     assert fx.plant_check.passed and fx.plant_check.decrease_max_eig < 0 < fx.plant_check.positivity_min_eig
-    _assert_runs_decay(ss, ctrl, lambda x, u, gain: fx.lyapunov(ss, [w], x, u, gain), fx.P)
+    _assert_runs_decay(ss, ctrl, lambda x, u, gain: fx.lyapunov(ss, [w], x, u, gain),
+                       lambda z: np.einsum("ki,ij,kj->k", np.abs(z), np.abs(fx.P), np.abs(z)))
 
 
-def _assert_runs_decay(ss, ctrl, V_of, P, period=2 * np.pi / W_SLOW, periods=40, x0s=None):
+def _assert_runs_decay(ss, ctrl, V_of, size_of, period=2 * np.pi / W_SLOW, periods=40, x0s=None):
     """Exact runs from several initial states, and after a short input pulse from rest, decay, and the
     published piecewise-quadratic V (its piece chosen here from the simulated mode and u / (k e)) never
     increases beyond round-off along them (after the pulse has ended)."""
@@ -95,8 +96,7 @@ def _assert_runs_decay(ss, ctrl, V_of, P, period=2 * np.pi / W_SLOW, periods=40,
         assert not tr.diverged and np.linalg.norm(x[-q:]) < 0.5 * np.linalg.norm(x[:q]), sc.kind
         z = np.hstack([x, tr.x_h[free]])
         V = V_of(x, tr.x_h[free], tr.mode[free] == MODE_GAIN)
-        size = np.einsum("ki,ij,kj->k", np.abs(z), np.abs(P), np.abs(z))
-        assert np.max(np.diff(V)) <= 1e-9 * np.max(size), (sc.kind, t[np.argmax(np.diff(V))])
+        assert np.max(np.diff(V)) <= 1e-9 * np.max(size_of(z)), (sc.kind, t[np.argmax(np.diff(V))])
         assert V[-1] < V[0]
 
 
@@ -110,19 +110,35 @@ def _designed_case(p, k, w, base_hi):
     return base, fx.largest_certified_scale
 
 
-def _assert_certified_scale_holds(p, k, w, top, **runs):
-    """The certificate at top x k, rebuilt and re-checked in the plant's coordinates, and exact runs there
-    (:func:`_assert_runs_decay`) with its V."""
-    from higs_cli.loop.fixed_omega import lyapunov_value
+def _assert_certified_scale_holds(p, k, w, top, cls=None, **runs):
+    """The certificate at top x k (of class ``cls`` when given), rebuilt and re-checked in the plant's
+    coordinates, and exact runs there (:func:`_assert_runs_decay`) with its V."""
+    from higs_cli.loop import quartic
+    from higs_cli.loop.fixed_omega import CLASS_QUARTIC, check_scale, lyapunov_value
 
     ss = p.ss
     kt = np.array([top * k])
-    _f, V, pc = solve_and_check(loop_data(ss), kt, [np.array([w])])
+    r = check_scale(loop_data(ss), kt, [np.array([w])])
+    assert r.cls is not None and (cls is None or r.cls == cls)
+    pc = r.check
     assert pc.passed and pc.decrease_max_eig < 0 < pc.positivity_min_eig
-    P, h, s = V
-    _assert_runs_decay(ss, Controller("higs", (top * k,), (w,)),
-                       lambda x, u, gain: lyapunov_value(ss.A, ss.B, ss.C, kt, np.array([w]), P, h, s, x, u, gain),
-                       P, **runs)
+    if r.cls == CLASS_QUARTIC:
+        V_of = lambda x, u, gain: quartic.lyapunov_value(ss.A, ss.B, ss.C, top * k, w, r.V, x, u, gain)  # noqa: E731
+        size_P = np.abs(r.V.Q)
+        size = lambda z: np.einsum("ki,ij,kj->k", _mono(z), size_P, _mono(z))  # noqa: E731
+    else:
+        P, h, s = r.V
+        V_of = lambda x, u, gain: lyapunov_value(ss.A, ss.B, ss.C, kt, np.array([w]), P, h, s, x, u, gain)  # noqa: E731
+        size = lambda z: np.einsum("ki,ij,kj->k", np.abs(z), np.abs(P), np.abs(z))  # noqa: E731
+    _assert_runs_decay(ss, Controller("higs", (top * k,), (w,)), V_of, size, **runs)
+    return r.cls
+
+
+def _mono(z):
+    """|degree-2 monomials| of each row of z (the scale of a quartic form's round-off)."""
+    from higs_cli.loop.quartic import monomials
+
+    return np.abs(np.stack([z[:, a] * z[:, b] for a, b in monomials(z.shape[1])], axis=1))
 
 
 def test_designed_controller_fixed_omega_triples_the_certified_scale():
@@ -146,24 +162,29 @@ def _chain3():
                                       measure_at=[0]))
 
 
-def test_three_mass_chain_designed_controller_fixed_omega_and_simulation_agree():
+def test_three_mass_chain_designed_controller_fixed_omega_triples_the_certified_scale():
     """The controller `higs design` delivers for the three-mass chain (k_h = 27.35, omega_h = 67.47 rad/s):
-    the omega_h-free range ends at 1.0 x K_h; the fixed-omega_h certificate holds at 1.9 x that scale
-    (the issue's 3 x is not reached: docs/loop_certificate.md says why), re-checked in the plant's
-    coordinates; at that scale the exact runs from several initial states and after input pulses decay,
-    with the published V non-increasing. Its gain-mode loop alone is stable there, and its
-    integrator-mode loop alone is not (so the sector and the switching carry the certificate)."""
+    the omega_h-free range ends at 1.0 x K_h; the piecewise-quadratic fixed-omega_h certificate stops at
+    1.94 x, the quartic one certifies more than 3 x (every scale checked up to 10 x), re-checked in the
+    plant's coordinates; at 3 x and at the largest certified scale the exact runs from several initial
+    states and after input pulses decay, with the published quartic V non-increasing along them. The
+    integrator-mode loop alone is unstable (the sector and the switching carry the certificate)."""
+    from higs_cli.loop.fixed_omega import CLASS_PWQ, CLASS_QUARTIC
+
     p = _chain3()
     ss = p.ss
     k, w = 27.35367240960162, 67.47015815122606
     integ = np.block([[ss.A, ss.B], [w * ss.C, np.zeros((1, 1))]])
     assert np.max(np.linalg.eigvals(integ).real) > 0  # integrator mode alone: unstable
     base, top = _designed_case(p, k, w, 1.05)
-    assert top >= 1.9 * base
-    assert np.max(np.linalg.eigvals(ss.A + top * k * ss.B @ ss.C).real) < 0
+    assert top >= 3.0 * base
     slow = float(np.min(np.abs(np.linalg.eigvals(ss.A).imag)))
-    _assert_certified_scale_holds(p, k, w, top, period=2 * np.pi / slow, periods=100,
-                                  x0s=[(1e-3, 0.0, 0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.1, -0.05, 0.0)])
+    runs = dict(period=2 * np.pi / slow, periods=100,
+                x0s=[(1e-3, 0.0, 0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.1, -0.05, 0.0)])
+    assert _assert_certified_scale_holds(p, k, w, 1.5, cls=CLASS_PWQ, **runs) == CLASS_PWQ
+    for c in sorted({3.0 * base, top}):
+        assert np.max(np.linalg.eigvals(ss.A + c * k * ss.B @ ss.C).real) < 0
+        assert _assert_certified_scale_holds(p, k, w, c, **runs) == CLASS_QUARTIC
 
 
 def test_omega_range_end_points_and_cli(tmp_path):
@@ -281,3 +302,83 @@ def test_pieces_of_V_are_continuous_and_the_gain_piece_derivative_is_exact(seed)
     assert got == pytest.approx(want, rel=1e-6, abs=1e-8)
     F, _dF = switch_forms(kf, om, 0, Cf, Cf @ Acl, Cf @ Acl @ Acl)
     assert x0 @ F @ x0 == pytest.approx(W(0)[1], rel=1e-12)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_quartic_forms_are_dV_dt_plus_the_s_procedure_terms(seed):
+    """The quartic certificate's Gram targets, at random points, against V and dV/dt written out here:
+    V_I = m' Q m, V_G = V_I(x, k C x) - F sigma_J, the derivatives by a five-point difference (exact for
+    quartics), the sector factors and F from the hybrid dynamics; and m' Z m = 0 for the zero forms."""
+    from higs_cli.loop import quartic
+
+    rng = np.random.default_rng(seed)
+    n = 3
+    A, B, C = rng.normal(size=(n, n)), rng.normal(size=(n, 1)), rng.normal(size=(1, n))
+    k, om = rng.uniform(0.5, 2), rng.uniform(0.1, 5)
+    nm = len(quartic.monomials(n + 1))
+    Q = rng.normal(size=(nm, nm))
+    Q = Q + Q.T
+
+    def psd(size):
+        M = rng.normal(size=(size, size))
+        return M @ M.T
+
+    sig = {"dI": [psd(n + 1) for _ in range(3)], "pI": [psd(n + 1) for _ in range(3)], "J": psd(n),
+           "dG": psd(n), "pG": psd(n)}
+    decI, posI, decG, posG = quartic.forms(quartic.dynamics(A, B, C, k, om), Q, sig)
+
+    def m_of(v):
+        return np.array([v[a] * v[b] for a, b in quartic.monomials(len(v))])
+
+    def VI(xi):
+        mv = m_of(xi)
+        return mv @ Q @ mv
+
+    def F(x):
+        e, ed = (C @ x)[0], (C @ (A @ x + B[:, 0] * k * (C @ x)[0]))[0]
+        return om * e ** 2 - k * e * ed
+
+    def VG(x):
+        return VI(np.concatenate([x, k * (C @ x)])) - F(x) * (x @ sig["J"] @ x)
+
+    def ddt(fun, z, vel, h=1e-3):
+        return (-fun(z + 2 * h * vel) + 8 * fun(z + h * vel) - 8 * fun(z - h * vel) + fun(z - 2 * h * vel)) / (12 * h)
+
+    for _ in range(5):
+        x = rng.normal(size=n)
+        e = (C @ x)[0]
+        u = rng.uniform(0, 1) * k * e  # a point of the sector
+        xi = np.concatenate([x, [u]])
+        vel = np.concatenate([A @ x + B[:, 0] * u, [om * e]])
+        cs = [u * (k * e - u), e * (k * e - u), e * u]
+        want = -ddt(VI, xi, vel) - sum(2 * c * (xi @ s @ xi) for c, s in zip(cs, sig["dI"]))
+        assert m_of(xi) @ decI @ m_of(xi) == pytest.approx(want, rel=1e-6, abs=1e-6)
+        want = VI(xi) - sum(2 * c * (xi @ s @ xi) for c, s in zip(cs, sig["pI"]))
+        assert m_of(xi) @ posI @ m_of(xi) == pytest.approx(want, rel=1e-10, abs=1e-10)
+        velx = (A + k * B @ C) @ x
+        want = -ddt(VG, x, velx) - F(x) * (x @ sig["dG"] @ x)
+        assert m_of(x) @ decG @ m_of(x) == pytest.approx(want, rel=1e-6, abs=1e-6)
+        want = VG(x) - F(x) * (x @ sig["pG"] @ x)
+        assert m_of(x) @ posG @ m_of(x) == pytest.approx(want, rel=1e-10, abs=1e-10)
+        for Z in quartic.zero_forms(n + 1)[::7]:
+            assert m_of(xi) @ Z @ m_of(xi) == pytest.approx(0.0, abs=1e-12)
+
+
+def test_quartic_gram_projection_matches_the_form_exactly():
+    """The re-check's projection: a perturbed Gram matrix, projected onto the coefficients of a target
+    form, represents that form exactly (rational arithmetic), and coefficients() is the polynomial."""
+    from fractions import Fraction as Fr
+
+    from higs_cli.loop import quartic
+
+    rng = np.random.default_rng(5)
+    nv = 3
+    nm = len(quartic.monomials(nv))
+    rat = lambda a: np.vectorize(lambda v: Fr(int(round(v * 64)), 64), otypes=[object])(a)  # noqa: E731
+    T = rat(rng.normal(size=(nm, nm)))
+    T = T + T.T
+    G = quartic._project(T + rat(1e-3 * rng.normal(size=(nm, nm))), T)
+    assert quartic.coefficients(G) == quartic.coefficients(T)
+    v = rat(rng.normal(size=nv))
+    mv = np.array([v[a] * v[b] for a, b in quartic.monomials(nv)], object)
+    assert mv @ G @ mv == mv @ T @ mv
