@@ -20,7 +20,9 @@ N = 1, h = 0, s = 0 is the single quadratic; the omega_h-free W is a feasible po
 dissipation term is b = nu omega / k), so this certificate is never weaker in exact arithmetic. omega
 enters affinely with the multipliers fixed, so one solution valid at both ends of [omega_lo, omega_hi]
 is valid on the segment between them. Every result is re-checked in the plant file's coordinates in 50
-digits (:mod:`higs_cli.loop.recheck`), V's pieces rebuilt there exactly continuous.
+digits (:mod:`higs_cli.loop.recheck`), V's pieces rebuilt there exactly continuous. Where this class
+fails at a scale, for one channel, the quartic class of :mod:`higs_cli.loop.quartic` is tried
+(:func:`check_scale`); each scale records the class that holds.
 """
 
 from __future__ import annotations
@@ -301,7 +303,7 @@ class FixedOmegaCertificate:
     scales_certified: tuple[float, ...]  # scales of K_h with a certificate (no claim between them)
     scales_checked: tuple[float, ...]
     plant_check: Any  # recheck.PlantCheck at c = 1, or None
-    P: np.ndarray | None  # V's matrix on the first piece of the sector, plant coordinates (x, u)
+    P: np.ndarray | None  # V's matrix on the first piece of the sector, plant coordinates (x, u); None if quartic
     reason: str
     h: np.ndarray | None = None  # (m, N - 1, n + m): V's pieces, region_P
     s: np.ndarray | None = None  # (m,): V's gain-mode piece (real time)

@@ -288,10 +288,10 @@ def solve(data: LoopData, k_h: np.ndarray, omegas: list[np.ndarray]) -> QuarticS
 
 
 def _psd_strict(S: np.ndarray) -> np.ndarray:
-    """S with its eigenvalues raised to at least 1e-9 of its largest (solver round-off can leave -1e-12)."""
+    """S with its eigenvalues raised to at least 1e-6 of its largest (solver round-off can leave -1e-12)."""
     S = 0.5 * (S + S.T)
     w, U = np.linalg.eigh(S)
-    floor = 1e-9 * max(float(np.max(np.abs(w))), 1e-300)
+    floor = 1e-6 * max(float(np.max(np.abs(w))), 1e-300)
     return (U * np.maximum(w, floor)) @ U.T
 
 
@@ -343,7 +343,7 @@ def plant_check(data: LoopData, k_h: np.ndarray, omegas: list[np.ndarray], qs: Q
            for key, val in sig.items()}
     scale = [w0, 1.0, w0, 1.0]
     moves = [TS, TS, TSx, TSx]
-    dmax, pmin, prec = -np.inf, np.inf, "float64 after 50-digit assembly"
+    dmax, pmin, vmin, prec = -np.inf, np.inf, np.inf, "float64 after 50-digit assembly"
     with mp.workdps(recheck.DPS):
         A, B, C = recheck._mp(data.ss.A), recheck._mp(data.ss.B), recheck._mp(data.ss.C)
         Qm = recheck._mp(Q)
@@ -364,9 +364,9 @@ def plant_check(data: LoopData, k_h: np.ndarray, omegas: list[np.ndarray], qs: Q
                 if q in (0, 2):
                     dmax = max(dmax, -v)
                 else:
-                    pmin = min(pmin, v)
-        Pmin, _ = recheck._extreme(0.5 * (Qm + Qm.T), False)
-    return QuarticV(Q, sig["J"]), recheck.PlantCheck(dmax, pmin, Pmin, prec)
+                    vmin = min(vmin, v)
+    # P_min_eig: the positivity Gram matrices' (V > 0); positivity_min_eig also covers every sigma
+    return QuarticV(Q, sig["J"]), recheck.PlantCheck(dmax, min(pmin, vmin), vmin, prec)
 
 
 def solve_and_check(data: LoopData, k_h: np.ndarray, omegas: list[np.ndarray]):
