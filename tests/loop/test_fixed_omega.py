@@ -382,3 +382,23 @@ def test_quartic_gram_projection_matches_the_form_exactly():
     v = rat(rng.normal(size=nv))
     mv = np.array([v[a] * v[b] for a, b in quartic.monomials(nv)], object)
     assert mv @ G @ mv == mv @ T @ mv
+
+
+def test_quartic_certificate_for_an_omega_range_holds_inside_it():
+    """One quartic certificate for both ends of [0.9, 1.1] x the designed omega_h of the three-mass chain
+    at 3 x K_h (affine in omega_h: it covers the segment); exact runs at the middle omega_h decay, and
+    the quartic V of that omega_h (V_G contains F, which depends on omega_h) never increases along them."""
+    from higs_cli.loop import quartic
+    from higs_cli.loop.fixed_omega import CLASS_QUARTIC, check_scale
+
+    p = _chain3()
+    ss = p.ss
+    k, w = 3 * 27.35367240960162, 67.47015815122606
+    r = check_scale(loop_data(ss), np.array([k]), [np.array([0.9 * w]), np.array([1.1 * w])])
+    assert r.cls == CLASS_QUARTIC and r.check.passed
+    wm = 1.02 * w  # inside the range, not its middle
+    slow = float(np.min(np.abs(np.linalg.eigvals(ss.A).imag)))
+    _assert_runs_decay(ss, Controller("higs", (k,), (wm,)),
+                       lambda x, u, gain: quartic.lyapunov_value(ss.A, ss.B, ss.C, k, wm, r.V, x, u, gain),
+                       lambda z: np.einsum("ki,ij,kj->k", _mono(z), np.abs(r.V.Q), _mono(z)),
+                       period=2 * np.pi / slow, periods=100, x0s=[(1e-3, 0.0, 0.0, 0.0, 0.0, 0.0)])
