@@ -112,11 +112,14 @@ def substitution(E) -> np.ndarray:
     return T
 
 
+def _coef_vec(Cq) -> np.ndarray:
+    """xi' Cq xi = sum over monomials of these coefficients times m(xi) (Cq symmetric; float or mpmath)."""
+    return np.array([Cq[a, b] * (1 if a == b else 2) for a, b in monomials(Cq.shape[0])])
+
+
 def product(Cq, S) -> np.ndarray:
     """A Gram matrix of (xi' Cq xi)(xi' S xi) (linear in S; Cq and S symmetric)."""
-    mons = monomials(Cq.shape[0])
-    c = np.array([Cq[a, b] * (1 if a == b else 2) for a, b in mons], dtype=np.asarray(Cq).dtype)
-    s = np.array([S[a, b] * (1 if a == b else 2) for a, b in mons], dtype=np.asarray(S).dtype)
+    c, s = _coef_vec(Cq), _coef_vec(S)
     return 0.5 * (np.outer(c, s) + np.outer(s, c))
 
 
@@ -167,17 +170,17 @@ def forms(dy: Dynamics, Q, sig: dict) -> list:
 
 
 def _layout(n: int, n_omega: int):
-    """Sizes: Q (sym basis of 28), the multipliers (sym bases), and Gram freedom per block and omega end."""
-    nmI, nmG = len(monomials(n + 1)), len(monomials(n))
+    """(Size of m(xi), the multipliers (name, index, size), the zero forms per Gram block and omega end)."""
+    nmI = len(monomials(n + 1))
     sig = [("dI", i, n + 1) for i in range(N_SECTOR)] + [("pI", i, n + 1) for i in range(N_SECTOR)] + \
           [("J", 0, n), ("dG", 0, n), ("pG", 0, n)]
     zI, zG = zero_forms(n + 1), zero_forms(n)
     zeros = [zI, zI, zG, zG] * n_omega
-    return nmI, nmG, sig, zeros
+    return nmI, sig, zeros
 
 
 def _unpack(v, n, n_omega):
-    nmI, _nmG, sig_l, zeros = _layout(n, n_omega)
+    nmI, sig_l, zeros = _layout(n, n_omega)
     bQ = sym_basis(nmI)
     pos = bQ.shape[0]
     Q = np.einsum("k,kij->ij", v[:pos], bQ)
@@ -204,13 +207,10 @@ def _product_stack(c, Sb):
     return 0.5 * (c[None, :, None] * sv[:, None, :] + sv[:, :, None] * c[None, None, :])
 
 
-def _coef_vec(Cq):
-    return np.array([Cq[a, b] * (1 if a == b else 2) for a, b in monomials(Cq.shape[0])])
-
-
 def _per_variable(dy: Dynamics, bQ, sig_l) -> list[np.ndarray]:
     """The four forms (BLOCKS order) for each variable of (Q, sigma), stacked: (n_lin, size, size) each."""
     nmI, nmG = dy.LI.shape[0], dy.LG.shape[0]
+
     def hel(X, L):  # X L + L' X, for a stack X
         return X @ L + L.T @ X
 
@@ -252,7 +252,7 @@ def solve(data: LoopData, k_h: np.ndarray, omegas: list[np.ndarray]) -> QuarticS
     A, B, C, n = data.A, data.B, data.C, data.n
     k = float(k_h[0])
     om_hat = [float(np.asarray(w, float)[0]) / data.w0 for w in omegas]
-    nmI, _nmG, sig_l, zeros = _layout(n, len(om_hat))
+    nmI, sig_l, zeros = _layout(n, len(om_hat))
     bQ = sym_basis(nmI)
     n_sig = sum(sym_basis(size).shape[0] for *_x, size in sig_l)
     n_lam = sum(Z.shape[0] for Z in zeros)

@@ -17,7 +17,6 @@ from higs_cli.cli.app import app
 from higs_cli.controller import Controller
 from higs_cli.io.files import load_plant
 from higs_cli.loop import certify_loop
-from higs_cli.loop.fixed_omega import solve_and_check
 from higs_cli.loop.problem import loop_data
 from higs_cli.sim.continuous import simulate_continuous
 from higs_cli.sim.scenarios import Scenario
