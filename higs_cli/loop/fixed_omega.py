@@ -21,8 +21,8 @@ dissipation term is b = nu omega / k), so this certificate is never weaker in ex
 enters affinely with the multipliers fixed, so one solution valid at both ends of [omega_lo, omega_hi]
 is valid on the segment between them. Every result is re-checked in the plant file's coordinates in 50
 digits (:mod:`higs_cli.loop.recheck`), V's pieces rebuilt there exactly continuous. Where this class
-fails at a scale, for one channel, the quartic class of :mod:`higs_cli.loop.quartic` is tried
-(:func:`check_scale`); each scale records the class that holds.
+fails at a scale, for one channel and at most quartic.MAX_STATES states, the quartic class of
+:mod:`higs_cli.loop.quartic` is tried (:func:`check_scale`); each scale records the class that holds.
 """
 
 from __future__ import annotations
@@ -380,7 +380,7 @@ class ScaleResult:
 
 
 def check_scale(data: LoopData, k_h: np.ndarray, omegas: list[np.ndarray]) -> ScaleResult:
-    """The piecewise-quadratic certificate; where it fails, for one channel, the quartic one
+    """The piecewise-quadratic certificate; where it fails, for one channel and few states, the quartic one
     (:mod:`higs_cli.loop.quartic`). Each passes only through its own re-check in the plant's coordinates."""
     from higs_cli.loop import quartic
 

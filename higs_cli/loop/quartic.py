@@ -34,6 +34,7 @@ from higs_cli.loop.sdp import LMIBlock, maximize_margin
 
 BLOCKS = ("decrease_integrator", "positivity_integrator", "decrease_gain", "positivity_gain")
 N_SECTOR = 3  # sector factors c_i in integrator mode
+MAX_STATES = 6  # m(xi) has (n + 1)(n + 2) / 2 entries: 28 at n = 6, one SDP of ~1200 variables per scale
 
 
 def _sym(f, g):
@@ -370,8 +371,9 @@ def plant_check(data: LoopData, k_h: np.ndarray, omegas: list[np.ndarray], qs: Q
 
 
 def solve_and_check(data: LoopData, k_h: np.ndarray, omegas: list[np.ndarray]):
-    """(QuarticSolve, QuarticV or None, PlantCheck or None) for one gain; one channel only (else None, None, None)."""
-    if data.m != 1:
+    """(QuarticSolve, QuarticV or None, PlantCheck or None) for one gain; one channel and at most
+    MAX_STATES plant states only (else None, None, None)."""
+    if data.m != 1 or data.n > MAX_STATES:
         return None, None, None
     qs = solve(data, k_h, omegas)
     if not qs.t > 0:
