@@ -289,10 +289,13 @@ def solve(data: LoopData, k_h: np.ndarray, omegas: list[np.ndarray]) -> QuarticS
 
 
 def _psd_strict(S: np.ndarray) -> np.ndarray:
-    """S with its eigenvalues raised to at least 1e-6 of its largest (solver round-off can leave -1e-12)."""
+    """S itself when its eigenvalues clear 1e-10 of its largest, else with the small ones raised to that
+    (solver round-off can leave -1e-12; a larger floor would move the decrease forms by more than their margin)."""
     S = 0.5 * (S + S.T)
     w, U = np.linalg.eigh(S)
-    floor = 1e-6 * max(float(np.max(np.abs(w))), 1e-300)
+    floor = 1e-10 * max(float(np.max(np.abs(w))), 1e-300)
+    if w[0] >= floor:
+        return S
     return (U * np.maximum(w, floor)) @ U.T
 
 

@@ -54,6 +54,21 @@ def test_higs_specific_instability_is_never_certified():
     assert 1.0 not in res.fixed_omega_h.scales_certified
 
 
+@pytest.mark.parametrize("frac", [0.4, 0.7])
+def test_neither_class_certifies_a_growing_loop(frac):
+    """More HIGS-specific instabilities of noncollocated_chain2 (omega_h = 300 x the slow mode, gain-mode
+    loop stable): the exact simulation grows, and neither the piecewise-quadratic nor the quartic class
+    passes its re-check there."""
+    from higs_cli.loop.fixed_omega import check_scale
+
+    p, G0 = _chain()
+    k, w = frac / G0, 300 * W_SLOW
+    assert np.max(np.linalg.eigvals(p.ss.A + k * p.ss.B @ p.ss.C).real) < 0
+    g, _tr = _growth(p.ss, Controller("higs", (k,), (w,)), (1.0, 0.5, 0.0, 0.0), 40 * 2 * np.pi / W_SLOW)
+    assert g > 2.0
+    assert check_scale(loop_data(p.ss), np.array([k]), [np.array([w])]).cls is None
+
+
 def test_fixed_omega_certifies_beyond_the_omega_free_range_and_simulation_agrees():
     """k_h = 0.05 / G(0), omega_h at the slow mode: the omega_h-free certificate stops at 0.66 x k_h,
     the fixed-omega_h one certifies k_h itself; runs of the exact engine from several initial states
