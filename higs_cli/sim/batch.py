@@ -26,18 +26,21 @@ from higs_cli.lti import dc_gain
 from higs_cli.plant import Implementation, StateSpace
 from higs_cli.sim.scenarios import Scenario
 
-# Lanes per chunk, widest first: wider amortizes each lane loop's fixed cost (64 lanes ran 1.4-2.5x
-# faster than 32 and 8, measured on AVX-512 and AVX2 code, 4 to 44 states), padding wastes runs.
-LANE_WIDTHS = (64, 32, 16, 8)
+# Lanes per chunk, widest first: wider amortizes each lane loop's fixed cost (one thread ran 256 MEMS
+# lanes 2x faster per lane than 64, measured on AVX-512 code), padding wastes runs, and a chunk is one
+# thread's work, so the width leaves every thread a chunk when the runs allow it.
+LANE_WIDTHS = (256, 128, 64, 32, 16, 8)
 
 
-def lanes_for(runs: int) -> int:
-    """Chunk width for a sweep of ``runs`` runs: the widest that pads at most a quarter of them
-    (the width changes only the speed: each lane is a run of its own)."""
-    for L in LANE_WIDTHS:
-        if -(-runs // L) * L - runs <= runs // 4:
+def lanes_for(runs: int, threads: int = 1) -> int:
+    """Chunk width for a sweep of ``runs`` runs on ``threads`` threads: the widest that pads at most a
+    quarter of the runs and gives every thread a chunk; if none does, the widest that pads at most a
+    quarter (the width changes only the speed: each lane is a run of its own)."""
+    fits = [L for L in LANE_WIDTHS if -(-runs // L) * L - runs <= runs // 4]
+    for L in fits:
+        if -(-runs // L) >= threads:
             return L
-    return LANE_WIDTHS[-1]
+    return fits[0] if fits else LANE_WIDTHS[-1]
 
 
 @dataclass(frozen=True)
@@ -119,7 +122,8 @@ def sweep(ss: StateSpace, ctrl_type: str, k_h: np.ndarray, omega_h: np.ndarray, 
     seg = segment_starts(w, scenario)
     w_seg = segment_inputs(w, seg)
     S = seg.size - 1
-    lanes = lanes_for(R)
+    n_threads = (os.cpu_count() or 1) if threads is None else max(1, int(threads))
+    lanes = lanes_for(R, n_threads)
     Rp = -(-R // lanes) * lanes
     pad = np.r_[np.arange(R), np.full(Rp - R, R - 1)].astype(np.int64)
     lev = np.zeros((Rp, S, p))
@@ -140,7 +144,6 @@ def sweep(ss: StateSpace, ctrl_type: str, k_h: np.ndarray, omega_h: np.ndarray, 
     o = {name: np.zeros((Rp, p)) for name in ("settle", "over", "iae", "peak")}
     o_div = np.zeros(Rp, np.bool_)
     o_settled = np.ones((Rp, p), np.bool_)
-    n_threads = (os.cpu_count() or 1) if threads is None else max(1, int(threads))
     run_chunks(loop, K, t_om, seg, lev, band, sgn, o, o_div, o_settled, lanes, n_threads)
     div = o_div[:R]
     measured = band[:R].max(axis=1) >= 0  # (R, p): some edge measured
