@@ -61,6 +61,7 @@ class LoopCheck:
     certified_gain_scale: float | None = None
     bands: tuple[str, ...] = ()
     fixed_omega_h: bool = False
+    lyapunov_class: str = ""  # the fixed-omega_h certificate's class (piecewise_quadratic / quartic)
 
     @property
     def key(self) -> str:
@@ -69,13 +70,17 @@ class LoopCheck:
     @property
     def covers(self) -> str:
         """What the certificate that holds covers, for notes."""
-        return "the delivered omega_h only (fixed-omega_h certificate)" if self.fixed_omega_h else "every omega_h"
+        if not self.fixed_omega_h:
+            return "every omega_h"
+        cls = f", {self.lyapunov_class.replace('_', '-')} Lyapunov function" if self.lyapunov_class else ""
+        return f"the delivered omega_h only (fixed-omega_h certificate{cls})"
 
     def to_dict(self) -> dict[str, Any]:
         return {"engine": self.engine, "certified": self.certified, "margin": self.margin,
                 "reason": self.reason, "certified_gain_scale_of_lmi_optimum": self.certified_gain_scale,
                 "bands": list(self.bands),
-                "certificate": "fixed_omega_h" if self.fixed_omega_h else "omega_h_free"}
+                "certificate": "fixed_omega_h" if self.fixed_omega_h else "omega_h_free",
+                "lyapunov_class": self.lyapunov_class or None}
 
 
 def certificate_engine(plant: Plant, implementation: Implementation | None) -> str:
@@ -176,6 +181,7 @@ def _fixed_omega_check(plant: Plant, ctrl: Controller, engine: str, free_reason:
                              om, om)
     if not fx.verdict == LoopVerdict.CERTIFIED:
         return None
+    classes = dict(zip(fx.scales_certified, fx.scale_classes))
     return LoopCheck(engine=engine, certified=True, margin=-float(fx.plant_check.decrease_max_eig),
                      reason=f"omega_h-free certificate: {free_reason}", certified_gain_scale=gain_scale,
-                     fixed_omega_h=True)
+                     fixed_omega_h=True, lyapunov_class=classes.get(1.0, fx.scale_classes[0] if fx.scale_classes else ""))
