@@ -315,12 +315,26 @@ def sweep_chunk(Ad, Bd, C, w, ctype, delay, K, t_omega_h_lanes, limit, x0, seg, 
                 out = zn if q == 0 else yn
                 for ib in range(nb if q == 0 else pb):
                     r = ib * ROWS
+                    half = (n if q == 0 else p) - r <= 2   # a last tile of at most 2 real rows
                     for j in range(0, M.shape[1], 2):
                         f00, f01 = M[r, j], M[r, j + 1]
                         f10, f11 = M[r + 1, j], M[r + 1, j + 1]
                         f20, f21 = M[r + 2, j], M[r + 2, j + 1]
                         f30, f31 = M[r + 3, j], M[r + 3, j + 1]
-                        if j == 0:   # the sums start at 0.0
+                        if half:   # rows r, r + 1 only: the others are padding (never read) or u rows
+                            if j == 0:
+                                for l in range(L):
+                                    v0 = src_rows[0, l]
+                                    v1 = src_rows[1, l]
+                                    out[r, l] = (0.0 + f00 * v0) + f01 * v1
+                                    out[r + 1, l] = (0.0 + f10 * v0) + f11 * v1
+                            else:
+                                for l in range(L):
+                                    v0 = src_rows[j, l]
+                                    v1 = src_rows[j + 1, l]
+                                    out[r, l] = (out[r, l] + f00 * v0) + f01 * v1
+                                    out[r + 1, l] = (out[r + 1, l] + f10 * v0) + f11 * v1
+                        elif j == 0:   # the sums start at 0.0
                             for l in range(L):
                                 v0 = src_rows[0, l]
                                 v1 = src_rows[1, l]
