@@ -134,27 +134,20 @@ def robust_multipliers(fam: Family, k_h: np.ndarray, w0: float, extra=()) -> tup
     never a proof itself; None when the grid admits no positive margin or the solver fails."""
     from higs_cli.family.model import draw_members
     from higs_cli.lti import freqresp
-    from higs_cli.loop.multipliers import SOLVED, he
-    from higs_cli.loop.sdp import LMIBlock, maximize_margin
+    from higs_cli.loop.multipliers import SOLVED, grid_block, infinity_block
+    from higs_cli.loop.sdp import maximize_margin
 
     m = k_h.size
     box = _box(fam)
     wn = np.array([md.omega_n for md in fam.modes])
     lo, hi = np.min(wn * box[:, 0, 0]), np.max(wn * box[:, 0, 1])
-    w = np.unique(np.concatenate([np.geomspace(1e-3 * lo, 1e2 * hi, ROBUST_GRID // 2),
+    w = np.unique(np.concatenate([[0.0], np.geomspace(1e-3 * lo, 1e2 * hi, ROBUST_GRID // 2),
                                   np.linspace(0.9 * lo, 1.1 * hi, ROBUST_GRID // 2)]))
     pts = [nominal_params(fam), *corners(fam, ROBUST_CORNERS), *draw_members(fam, ROBUST_DRAWS, 0), *extra]
-    E = np.array([np.diag(np.eye(m)[i]) for i in range(m)])  # (m, m, m)
-    K = np.diag(k_h)
     blocks = []
-    for p in pts:
+    for p in pts:  # frequencies in rad/s; with w_hat = w / w0, j w N G = j w_hat N_hat G and C B -> C B / w0
         ss = member_plant(fam, p).ss
-        G = freqresp(ss, np.concatenate([[0.0], w]))  # rad/s; with w_hat = w / w0, j w N G = j w_hat N_hat G
-        Ft = E[None] - he(E[None] @ K[None, None] @ G[:, None])
-        Fn = he(1j * (np.concatenate([[0.0], w]) / w0)[:, None, None, None] * (E[None] @ G[:, None]))
-        blocks.append(LMIBlock(np.zeros((G.shape[0], m, m), complex), np.concatenate([Ft, Fn], axis=1)))
-        CBh = (ss.C @ ss.B) / w0  # w = inf: Z -> T + N_hat (C B / w0)
-        blocks.append(LMIBlock(np.zeros((m, m)), np.concatenate([E, he(E @ CBh)])))
+        blocks += [grid_block(freqresp(ss, w), w / w0, k_h), infinity_block((ss.C @ ss.B) / w0)]
     sol = maximize_margin(blocks, np.zeros(2 * m), np.concatenate([np.ones(m), np.full(m, 1e9)]), t_max=1.0)
     if sol.status not in SOLVED or not sol.t > 0 or not np.all(np.isfinite(sol.v)):
         return None

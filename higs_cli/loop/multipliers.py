@@ -145,21 +145,29 @@ def search(data: LoopData, k_h: np.ndarray, omega_hat: np.ndarray) -> GridMultip
     return out
 
 
+def grid_block(G: np.ndarray, omega_hat: np.ndarray, k_h: np.ndarray) -> LMIBlock:
+    """He Z(j omega) >= t I at each frequency of a stack G (nf, m, m), affine in v = (tau, nu_hat)."""
+    m = k_h.size
+    Es = np.array([np.diag(np.eye(m)[i]) for i in range(m)])  # (m, m, m)
+    Ft = Es[None] - he((Es * k_h[:, None, None])[None] @ G[:, None])  # (nf, m, m, m)
+    Fn = he(1j * np.asarray(omega_hat, float)[:, None, None, None] * (Es[None] @ G[:, None]))
+    return LMIBlock(np.zeros((G.shape[0], m, m), complex), np.concatenate([Ft, Fn], axis=1))
+
+
+def infinity_block(CB: np.ndarray) -> LMIBlock:
+    """He Z(inf) = T + He(N C B) >= t I (``CB`` in the normalized units of nu_hat)."""
+    m = CB.shape[0]
+    E = [np.diag(np.eye(m)[i]) for i in range(m)]
+    return LMIBlock(np.zeros((m, m)), np.array([E[i] for i in range(m)] + [he(E[i] @ CB) for i in range(m)]))
+
+
 def _search_mimo(data: LoopData, k_h: np.ndarray, omega_hat: np.ndarray, nu_max: float) -> GridMultipliers:
     m = data.m
-    G = data.G(omega_hat)
-    CB = data.C @ data.B
-    blocks = []
     E = [np.diag(np.eye(m)[i]) for i in range(m)]
     # w = 0 (nu does not act) and w = inf (Z -> T + N C B)
     F0 = [E[i] - he(E[i] @ np.diag(k_h) @ data.G0) for i in range(m)] + [np.zeros((m, m))] * m
-    Finf = [E[i] for i in range(m)] + [he(E[i] @ CB) for i in range(m)]
-    for F in (F0, Finf):
-        blocks.append(LMIBlock(np.zeros((m, m)), np.array(F)))
-    Es = np.array(E)  # (m, m, m)
-    Ft = Es[None] - he((Es * k_h[:, None, None])[None] @ G[:, None])  # (nf, m, m, m)
-    Fn = he(1j * omega_hat[:, None, None, None] * (Es[None] @ G[:, None]))
-    blocks.append(LMIBlock(np.zeros((G.shape[0], m, m), complex), np.concatenate([Ft, Fn], axis=1)))
+    blocks = [LMIBlock(np.zeros((m, m)), np.array(F0)), infinity_block(data.C @ data.B),
+              grid_block(data.G(omega_hat), omega_hat, k_h)]
     lower = np.zeros(2 * m)
     upper = np.concatenate([np.ones(m), np.full(m, nu_max)])
     sol = maximize_margin(blocks, lower, upper, t_max=1.0)
