@@ -59,6 +59,15 @@ def integrate_project(xh, t_omega_h, e_prev, b):
 
 
 @njit(inline="always", fastmath=False)
+def add_row(s, M, i, v):
+    """``s + M[i, 0] v[0] + M[i, 1] v[1] + ...``, added in column order: the engine's one summation
+    order (``C x``, ``Ad x`` then ``Bd u``, ``D w``), one rounded product and one rounded sum per term."""
+    for j in range(M.shape[1]):
+        s += M[i, j] * v[j]
+    return s
+
+
+@njit(inline="always", fastmath=False)
 def saturate(x, limit):
     """Clip ``x`` to [-limit, limit]: t = -limit if -limit > x else x, then limit if limit < t else t."""
     t = -limit if -limit > x else x
@@ -98,13 +107,7 @@ def loop_generic(Ad, Bd, C, D, w, ctype, k_h, t_omega_h, delay, limit, x0, yboun
     for i in range(m):
         wk[i] = w[0, i]
     for i in range(p):
-        s = 0.0
-        for j in range(n):
-            s += C[i, j] * x[j]
-        if ctype == 0:
-            for j in range(m):
-                s += D[i, j] * wk[j]
-        y[i] = s
+        y[i] = add_row(add_row(0.0, C, i, x), D, i, wk) if ctype == 0 else add_row(0.0, C, i, x)
     e1 = 0.0   # the cascade's second input (H1's output)
     events = 0
     tiny = 1e-290 * ybound if ybound < 1e200 else 0.0
@@ -147,12 +150,7 @@ def loop_generic(Ad, Bd, C, D, w, ctype, k_h, t_omega_h, delay, limit, x0, yboun
                 for i in range(nh):
                     E[k, i] = y[i]
         for i in range(n):
-            s = 0.0
-            for j in range(n):
-                s += Ad[i, j] * x[j]
-            for j in range(m):
-                s += Bd[i, j] * u[j]
-            xn[i] = s
+            xn[i] = add_row(add_row(0.0, Ad, i, x), Bd, i, u)
         for i in range(n):
             x[i] = xn[i]
         bad = False
@@ -160,12 +158,9 @@ def loop_generic(Ad, Bd, C, D, w, ctype, k_h, t_omega_h, delay, limit, x0, yboun
             for j in range(m):
                 wk[j] = w[k + 1, j]
         for i in range(p):
-            s = 0.0
-            for j in range(n):
-                s += C[i, j] * x[j]
+            s = add_row(0.0, C, i, x)
             if ctype == 0 and k + 1 < N:
-                for j in range(m):
-                    s += D[i, j] * wk[j]
+                s = add_row(s, D, i, wk)
             yn[i] = s
             if not abs(s) <= ybound:  # also catches NaN
                 bad = True
@@ -264,9 +259,7 @@ def sweep_chunk(Ad, Bd, C, w, ctype, delay, K, t_omega_h_lanes, limit, x0, seg, 
         for l in range(L):
             z[i, l] = x0[i]
     for i in range(p):
-        y0 = 0.0
-        for j in range(n):
-            y0 += C[i, j] * x0[j]
+        y0 = add_row(0.0, C, i, x0)
         for l in range(L):
             y[i, l] = y0
     slot = 0
